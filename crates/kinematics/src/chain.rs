@@ -1,0 +1,347 @@
+//! A chain of segments on the robot base frame, and the allocation-free pass that evaluates
+//! poses, geometric Jacobians, velocities and bias accelerations at chosen points.
+
+use crate::pose::Pose;
+use crate::scalar::{Real, vee_of_skew_part};
+use crate::segment::Segment;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use num_dual::{Dual, Dual2};
+use std::ops::Range;
+
+/// Segments in series: segment `i` starts at the tip frame of segment `i − 1`, segment 0 at the
+/// base frame, whose z axis is the straight robot's axis. Everything is in the base frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chain {
+    segments: Vec<Segment>,
+    offsets: Vec<usize>,
+    dof: usize,
+}
+
+impl Chain {
+    /// A chain of the given segments (base first). An empty chain has no coordinates.
+    pub fn new(segments: Vec<Segment>) -> Self {
+        let mut offsets = Vec::with_capacity(segments.len());
+        let mut dof = 0;
+        for seg in &segments {
+            offsets.push(dof);
+            dof += seg.dof();
+        }
+        Self { segments, offsets, dof }
+    }
+
+    /// Total number of configuration coordinates `n`.
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+
+    /// The segments, base first.
+    pub fn segments(&self) -> &[Segment] {
+        &self.segments
+    }
+
+    /// Indices of segment `i`'s coordinates in `q`.
+    pub fn coordinates(&self, segment: usize) -> Range<usize> {
+        let start = self.offsets[segment];
+        start..start + self.segments[segment].dof()
+    }
+
+    /// Pose of the frame at arc length `s ∈ [0, 1]` of `segment`, in the base frame.
+    ///
+    /// # Panics
+    /// If `q.len() != self.dof()` or `segment` is out of range.
+    pub fn pose<T: Real>(&self, q: &[T], segment: usize, s: f64) -> Pose<T> {
+        assert_eq!(q.len(), self.dof, "q has {} entries, the chain has {} coordinates", q.len(), self.dof);
+        let mut frame = Pose::identity();
+        for i in 0..segment {
+            frame = frame.compose(&self.segments[i].local_pose(&q[self.coordinates(i)], 1.0));
+        }
+        frame.compose(&self.segments[segment].local_pose(&q[self.coordinates(segment)], s))
+    }
+
+    /// Pose of the last segment's tip frame (the base frame itself for an empty chain).
+    pub fn tip_pose<T: Real>(&self, q: &[T]) -> Pose<T> {
+        match self.segments.len() {
+            0 => Pose::identity(),
+            k => self.pose(q, k - 1, 1.0),
+        }
+    }
+
+    /// Geometric Jacobian (6 × n, linear rows first, base frame) of the frame at `(segment, s)`:
+    /// `[v; ω] = J q̇`. By forward-mode autodiff, one dual pass per coordinate; allocates.
+    pub fn jacobian<T: Real>(&self, q: &[T], segment: usize, s: f64) -> DMatrix<T> {
+        let mut jac = DMatrix::from_element(6, self.dof, T::from(0.0));
+        let mut seeded: Vec<Dual<T>> = q.iter().map(|&x| Dual::from_re(x)).collect();
+        for k in 0..self.dof {
+            seeded[k].eps = T::from(1.0);
+            let pose = self.pose(&seeded, segment, s);
+            seeded[k].eps = T::from(0.0);
+            let rotation = pose.rotation.map(|x| x.re);
+            let omega = vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * rotation.transpose()));
+            for r in 0..3 {
+                jac[(r, k)] = pose.position[r].eps;
+                jac[(r + 3, k)] = omega[r];
+            }
+        }
+        jac
+    }
+
+    /// The backbone as a polyline in the base frame: the base origin, then `points_per_segment`
+    /// evenly spaced points along each segment ending at its tip (m).
+    pub fn backbone(&self, q: &[f64], points_per_segment: usize) -> Vec<Vector3<f64>> {
+        let per = points_per_segment.max(1);
+        let mut points = vec![Vector3::zeros()];
+        let mut base = Pose::identity();
+        for (i, seg) in self.segments.iter().enumerate() {
+            let qi = &q[self.coordinates(i)];
+            for k in 1..=per {
+                points.push(base.compose(&seg.local_pose(qi, k as f64 / per as f64)).position);
+            }
+            base = base.compose(&seg.local_pose(qi, 1.0));
+        }
+        points
+    }
+
+    /// A workspace for [`Chain::update_frames`] evaluating the frames at `points`.
+    pub fn frames_data<T: Real>(&self, points: &[FramePoint]) -> FramesData<T> {
+        FramesData::new(self, points)
+    }
+
+    /// Evaluates pose, Jacobian and (when `qdot` is given) velocity and bias acceleration of
+    /// every frame of `data`, without allocating.
+    ///
+    /// # Panics
+    /// If `q` (or `qdot`) does not have `dof()` entries, or `data` was made for another chain.
+    pub fn update_frames<T: Real>(&self, data: &mut FramesData<T>, q: &[T], qdot: Option<&[T]>) {
+        assert_eq!(q.len(), self.dof, "q has {} entries, the chain has {} coordinates", q.len(), self.dof);
+        if let Some(v) = qdot {
+            assert_eq!(v.len(), self.dof, "q̇ has {} entries, the chain has {} coordinates", v.len(), self.dof);
+        }
+        assert_eq!(data.tips.len(), self.segments.len(), "frames data made for another chain");
+        let FramesData { frames, tips, by_segment, points, scratch } = data;
+        let base = FrameState::fixed(self.dof);
+        for (i, seg) in self.segments.iter().enumerate() {
+            let range = self.coordinates(i);
+            let qi = &q[range.clone()];
+            let qdi = qdot.map(|v| &v[range.clone()]);
+            let base_ref = if i == 0 { &base } else { &tips[i - 1] };
+            for &f in &by_segment[i] {
+                scratch.evaluate(seg, qi, qdi, points[f].s);
+                scratch.compose(base_ref, range.start, &mut frames[f]);
+            }
+            scratch.evaluate(seg, qi, qdi, 1.0);
+            let (done, rest) = tips.split_at_mut(i);
+            let base_ref: &FrameState<T> = if i == 0 { &base } else { &done[i - 1] };
+            scratch.compose(base_ref, range.start, &mut rest[0]);
+        }
+    }
+}
+
+/// Where a frame sits: arc length `s ∈ [0, 1]` of a segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FramePoint {
+    /// Segment index, base first.
+    pub segment: usize,
+    /// Normalised arc length.
+    pub s: f64,
+}
+
+/// One frame's kinematic state, base frame: pose, Jacobian `[J_v; J_ω]` (columns past `active`
+/// are zero), and for a given `q̇` the velocities `J q̇` and bias accelerations `J̇ q̇`.
+#[derive(Debug, Clone)]
+pub struct FrameState<T: Real> {
+    /// Pose in the base frame.
+    pub pose: Pose<T>,
+    /// Linear Jacobian columns `∂p/∂q_k` (m per unit of q_k).
+    pub jacobian_linear: Vec<Vector3<T>>,
+    /// Angular Jacobian columns (base frame, rad per unit of q_k).
+    pub jacobian_angular: Vec<Vector3<T>>,
+    /// Columns `0..active` may be non-zero (the coordinates of this and earlier segments).
+    pub active: usize,
+    /// `ṗ` (m/s), zero unless `q̇` was given.
+    pub linear_velocity: Vector3<T>,
+    /// `ω` (rad/s, base frame).
+    pub angular_velocity: Vector3<T>,
+    /// `J̇_v q̇`: the acceleration at `q̈ = 0` (m/s²).
+    pub linear_bias: Vector3<T>,
+    /// `J̇_ω q̇` (rad/s², base frame).
+    pub angular_bias: Vector3<T>,
+}
+
+impl<T: Real> FrameState<T> {
+    fn fixed(dof: usize) -> Self {
+        let z = Vector3::zeros();
+        Self {
+            pose: Pose::identity(),
+            jacobian_linear: vec![z; dof],
+            jacobian_angular: vec![z; dof],
+            active: 0,
+            linear_velocity: z,
+            angular_velocity: z,
+            linear_bias: z,
+            angular_bias: z,
+        }
+    }
+
+    /// `J_vᵀ f + J_ωᵀ τ` added into `out` (n entries): the generalised force of a wrench
+    /// (force `f`, N, and moment `τ`, N·m, both base frame) acting at this frame.
+    pub fn add_wrench_transpose(&self, force: &Vector3<T>, moment: &Vector3<T>, out: &mut [T]) {
+        for k in 0..self.active {
+            out[k] += self.jacobian_linear[k].dot(force) + self.jacobian_angular[k].dot(moment);
+        }
+    }
+}
+
+/// Workspace of [`Chain::update_frames`]: the requested frames, every segment's tip frame, and
+/// scratch for the local dual-number passes.
+#[derive(Debug, Clone)]
+pub struct FramesData<T: Real> {
+    frames: Vec<FrameState<T>>,
+    tips: Vec<FrameState<T>>,
+    by_segment: Vec<Vec<usize>>,
+    points: Vec<FramePoint>,
+    scratch: LocalScratch<T>,
+}
+
+impl<T: Real> FramesData<T> {
+    /// # Panics
+    /// If a point names a segment the chain does not have.
+    fn new(chain: &Chain, points: &[FramePoint]) -> Self {
+        let nseg = chain.segments.len();
+        let mut by_segment = vec![Vec::new(); nseg];
+        for (f, p) in points.iter().enumerate() {
+            assert!(p.segment < nseg, "frame point on segment {} of a {nseg}-segment chain", p.segment);
+            by_segment[p.segment].push(f);
+        }
+        let max_local = chain.segments.iter().map(Segment::dof).max().unwrap_or(0);
+        Self {
+            frames: vec![FrameState::fixed(chain.dof); points.len()],
+            tips: vec![FrameState::fixed(chain.dof); nseg],
+            by_segment,
+            points: points.to_vec(),
+            scratch: LocalScratch::new(max_local),
+        }
+    }
+
+    /// The requested frames, in the order given.
+    pub fn frames(&self) -> &[FrameState<T>] {
+        &self.frames
+    }
+
+    /// The tip frame of each segment.
+    pub fn tips(&self) -> &[FrameState<T>] {
+        &self.tips
+    }
+
+    /// Where each requested frame sits.
+    pub fn points(&self) -> &[FramePoint] {
+        &self.points
+    }
+}
+
+/// Local (segment-frame) derivatives at one point, by one `Dual` pass per local coordinate
+/// and one second-order `Dual2` pass along `q̇_i`.
+#[derive(Debug, Clone)]
+struct LocalScratch<T: Real> {
+    dual: Vec<Dual<T>>,
+    dual2: Vec<Dual2<T>>,
+    dof: usize,
+    rotation: Matrix3<T>,
+    position: Vector3<T>,
+    dp: Vec<Vector3<T>>,
+    domega: Vec<Vector3<T>>,
+    with_velocity: bool,
+    velocity: Vector3<T>,
+    omega: Vector3<T>,
+    acceleration: Vector3<T>,
+    angular_acceleration: Vector3<T>,
+}
+
+impl<T: Real> LocalScratch<T> {
+    fn new(max_local: usize) -> Self {
+        let z = Vector3::zeros();
+        Self {
+            dual: vec![Dual::from_re(T::from(0.0)); max_local],
+            dual2: vec![Dual2::from_re(T::from(0.0)); max_local],
+            dof: 0,
+            rotation: Matrix3::identity(),
+            position: z,
+            dp: vec![z; max_local],
+            domega: vec![z; max_local],
+            with_velocity: false,
+            velocity: z,
+            omega: z,
+            acceleration: z,
+            angular_acceleration: z,
+        }
+    }
+
+    fn evaluate(&mut self, seg: &Segment, q: &[T], qdot: Option<&[T]>, s: f64) {
+        let n = q.len();
+        self.dof = n;
+        for (d, &x) in self.dual[..n].iter_mut().zip(q) {
+            *d = Dual::from_re(x);
+        }
+        for k in 0..n {
+            self.dual[k].eps = T::from(1.0);
+            let pose = seg.local_pose(&self.dual[..n], s);
+            self.dual[k].eps = T::from(0.0);
+            if k == 0 {
+                self.rotation = pose.rotation.map(|x| x.re);
+                self.position = pose.position.map(|x| x.re);
+            }
+            self.dp[k] = pose.position.map(|x| x.eps);
+            self.domega[k] = vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * self.rotation.transpose()));
+        }
+        if n == 0 {
+            let pose = seg.local_pose(q, s);
+            self.rotation = pose.rotation;
+            self.position = pose.position;
+        }
+        self.with_velocity = qdot.is_some();
+        if let Some(qd) = qdot {
+            for ((d, &x), &v) in self.dual2[..n].iter_mut().zip(q).zip(qd) {
+                *d = Dual2::new(x, v, T::from(0.0));
+            }
+            let pose = seg.local_pose(&self.dual2[..n], s);
+            let rt = self.rotation.transpose();
+            self.velocity = pose.position.map(|x| x.v1);
+            self.acceleration = pose.position.map(|x| x.v2);
+            self.omega = vee_of_skew_part(&(pose.rotation.map(|x| x.v1) * rt));
+            // R̈ Rᵀ = [ω̇]× + [ω]×², whose skew part is [ω̇]×.
+            self.angular_acceleration = vee_of_skew_part(&(pose.rotation.map(|x| x.v2) * rt));
+        }
+    }
+
+    /// Moves the local state through the base frame's state into `out`.
+    fn compose(&self, base: &FrameState<T>, offset: usize, out: &mut FrameState<T>) {
+        let rb = base.pose.rotation;
+        let r = rb * self.position;
+        out.pose = Pose { rotation: rb * self.rotation, position: base.pose.position + r };
+        for c in 0..base.active {
+            out.jacobian_linear[c] = base.jacobian_linear[c] + base.jacobian_angular[c].cross(&r);
+            out.jacobian_angular[c] = base.jacobian_angular[c];
+        }
+        for k in 0..self.dof {
+            out.jacobian_linear[offset + k] = rb * self.dp[k];
+            out.jacobian_angular[offset + k] = rb * self.domega[k];
+        }
+        out.active = offset + self.dof;
+        if self.with_velocity {
+            let wb = base.angular_velocity;
+            let rel_v = rb * self.velocity;
+            let rel_w = rb * self.omega;
+            out.linear_velocity = base.linear_velocity + wb.cross(&r) + rel_v;
+            out.angular_velocity = wb + rel_w;
+            let two = T::from(2.0);
+            out.linear_bias = base.linear_bias
+                + base.angular_bias.cross(&r)
+                + wb.cross(&wb.cross(&r))
+                + wb.cross(&rel_v) * two
+                + rb * self.acceleration;
+            out.angular_bias = base.angular_bias + wb.cross(&rel_w) + rb * self.angular_acceleration;
+        } else {
+            let z = Vector3::zeros();
+            (out.linear_velocity, out.angular_velocity, out.linear_bias, out.angular_bias) = (z, z, z, z);
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! One continuum segment: its configuration coordinates and its local pose `T(q_i, s)`.
+
+use crate::pose::Pose;
+use crate::quadrature::UnitQuadrature;
+use crate::scalar::{Real, rotation_from_vector, sinc_of_squared, versine_ratio_of_squared};
+use nalgebra::Vector3;
+use std::num::NonZeroUsize;
+
+/// How one segment's curvature is parametrised (model-spec §1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Parametrization {
+    /// Piecewise constant curvature, `q_i = [φ, θ, δL]`; singular inertia at `θ = 0`.
+    Pcc,
+    /// Polynomial curvature `c(s) = Σ_k θ_k s^k`, `q_i = [φ, θ_0, …, θ_o, δL]`.
+    Poly {
+        /// Truncation order `o ≥ 0` (`o = 0` is `Pcc`).
+        order: usize,
+    },
+    /// Singularity-free constant curvature, `q_i = [Δx, Δy, δL]`, `Δx = θ d_Δ cos φ`.
+    DeltaPcc {
+        /// The scale `d_Δ > 0` (m or dimensionless, 1 in the paper).
+        d_delta: f64,
+    },
+}
+
+impl Parametrization {
+    /// Number of configuration coordinates `n_i`.
+    pub fn dof(&self) -> usize {
+        match self {
+            Parametrization::Pcc | Parametrization::DeltaPcc { .. } => 3,
+            Parametrization::Poly { order } => order + 3,
+        }
+    }
+}
+
+/// Points of the inner rule that integrates the tangent of a `Poly` segment.
+pub const DEFAULT_TANGENT_QUADRATURE_POINTS: usize = 16;
+
+/// A segment's kinematics: parametrisation and rest length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segment {
+    parametrization: Parametrization,
+    length: f64,
+    tangent_rule: UnitQuadrature,
+}
+
+impl Segment {
+    /// A segment of rest length `length` (m, > 0).
+    pub fn new(parametrization: Parametrization, length: f64) -> Self {
+        let points = NonZeroUsize::new(DEFAULT_TANGENT_QUADRATURE_POINTS).expect("constant > 0");
+        Self { parametrization, length, tangent_rule: UnitQuadrature::new(points) }
+    }
+
+    /// The parametrisation.
+    pub fn parametrization(&self) -> Parametrization {
+        self.parametrization
+    }
+
+    /// Rest length `L` (m).
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+
+    /// Number of configuration coordinates `n_i`.
+    pub fn dof(&self) -> usize {
+        self.parametrization.dof()
+    }
+
+    /// The bend of the whole segment projected on the direction `β` (rad) of the base xy-plane,
+    /// `θ cos(φ − β)` for `Pcc`, `α(1) cos(φ − β)` for `Poly`, `(Δx cos β + Δy sin β)/d_Δ` for
+    /// `DeltaPcc`: how much a tendon at angle `β` shortens, per unit radius. Smooth everywhere.
+    pub fn bend_toward<T: Real>(&self, q: &[T], beta: f64) -> T {
+        let (sin_b, cos_b) = beta.sin_cos();
+        match self.parametrization {
+            Parametrization::Pcc => q[1] * (q[0] - T::from(beta)).cos(),
+            Parametrization::Poly { order } => poly_alpha(&q[1..order + 2], 1.0) * (q[0] - T::from(beta)).cos(),
+            Parametrization::DeltaPcc { d_delta } => {
+                (q[0] * T::from(cos_b) + q[1] * T::from(sin_b)) * T::from(1.0 / d_delta)
+            }
+        }
+    }
+
+    /// Pose at arc length `s ∈ [0, 1]` relative to the segment's base frame; `q` has `dof()`
+    /// entries (rad, rad, m). The rotation maps segment-frame vectors to the base frame.
+    pub fn local_pose<T: Real>(&self, q: &[T], s: f64) -> Pose<T> {
+        debug_assert_eq!(q.len(), self.dof());
+        let sr = T::from(s);
+        match self.parametrization {
+            Parametrization::Pcc => {
+                let (phi, theta, elongation) = (q[0], q[1], q[2]);
+                let (sin_phi, cos_phi) = phi.sin_cos();
+                let bend = theta * sr;
+                let w = Vector3::new(-sin_phi * bend, cos_phi * bend, T::from(0.0));
+                let u = bend * bend;
+                let arc = T::from(self.length) + elongation;
+                // (1 − cos θs)/θ = θ s² (1 − cos θs)/(θs)²; sin θs/θ = s sinc(θs).
+                let lateral = arc * theta * T::from(s * s) * versine_ratio_of_squared(u);
+                let position =
+                    Vector3::new(cos_phi * lateral, sin_phi * lateral, arc * sr * sinc_of_squared(u));
+                Pose { rotation: rotation_from_vector(&w), position }
+            }
+            Parametrization::DeltaPcc { d_delta } => {
+                let inv_d = T::from(1.0 / d_delta);
+                let (dx, dy, elongation) = (q[0] * inv_d, q[1] * inv_d, q[2]);
+                let w = Vector3::new(-dy * sr, dx * sr, T::from(0.0));
+                let u = (dx * dx + dy * dy) * T::from(s * s);
+                let arc = T::from(self.length) + elongation;
+                let lateral = arc * T::from(s * s) * versine_ratio_of_squared(u);
+                let position = Vector3::new(dx * lateral, dy * lateral, arc * sr * sinc_of_squared(u));
+                Pose { rotation: rotation_from_vector(&w), position }
+            }
+            Parametrization::Poly { order } => {
+                let phi = q[0];
+                let thetas = &q[1..order + 2];
+                let elongation = q[order + 2];
+                let (sin_phi, cos_phi) = phi.sin_cos();
+                let alpha = poly_alpha(thetas, s);
+                let w = Vector3::new(-sin_phi * alpha, cos_phi * alpha, T::from(0.0));
+                // p(s) = (L + δL) ∫₀ˢ [cos φ sin α, sin φ sin α, cos α] dσ, Gauss–Legendre on [0, s].
+                let mut planar = T::from(0.0);
+                let mut axial = T::from(0.0);
+                for (&x, &wk) in self.tangent_rule.nodes().iter().zip(self.tangent_rule.weights()) {
+                    let (sin_a, cos_a) = poly_alpha(thetas, s * x).sin_cos();
+                    planar += sin_a * T::from(wk);
+                    axial += cos_a * T::from(wk);
+                }
+                let scale = (T::from(self.length) + elongation) * sr;
+                let position =
+                    Vector3::new(cos_phi * planar * scale, sin_phi * planar * scale, axial * scale);
+                Pose { rotation: rotation_from_vector(&w), position }
+            }
+        }
+    }
+}
+
+/// `α(s) = Σ_k θ_k s^(k+1)/(k+1)`, by Horner's rule.
+fn poly_alpha<T: Real>(thetas: &[T], s: f64) -> T {
+    let mut acc = T::from(0.0);
+    for (k, &theta) in thetas.iter().enumerate().rev() {
+        acc = acc * T::from(s) + theta * T::from(1.0 / (k as f64 + 1.0));
+    }
+    acc * T::from(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    fn rz(a: f64) -> Matrix3<f64> {
+        Matrix3::new(a.cos(), -a.sin(), 0.0, a.sin(), a.cos(), 0.0, 0.0, 0.0, 1.0)
+    }
+    fn ry(a: f64) -> Matrix3<f64> {
+        Matrix3::new(a.cos(), 0.0, a.sin(), 0.0, 1.0, 0.0, -a.sin(), 0.0, a.cos())
+    }
+
+    #[test]
+    fn pcc_rotation_is_the_papers_product() {
+        let seg = Segment::new(Parametrization::Pcc, 0.3);
+        let (phi, theta, s) = (0.7, 1.3, 0.6);
+        let pose = seg.local_pose(&[phi, theta, 0.01], s);
+        let expected = rz(phi) * ry(theta * s) * rz(-phi);
+        assert!((pose.rotation - expected).norm() < 1e-15);
+    }
+
+    #[test]
+    fn pcc_closed_form_equals_quadrature_of_the_tangent() {
+        let pcc = Segment::new(Parametrization::Pcc, 0.3);
+        let poly0 = Segment::new(Parametrization::Poly { order: 0 }, 0.3);
+        for &(phi, theta) in &[(0.4, 2.9), (-1.1, 1e-7), (2.0, 0.0), (0.3, -3.0)] {
+            for s in [0.0, 0.25, 1.0] {
+                let a = pcc.local_pose(&[phi, theta, -0.02], s);
+                let b = poly0.local_pose(&[phi, theta, -0.02], s);
+                assert!((a.position - b.position).norm() < 1e-15, "θ={theta} s={s}");
+                assert!((a.rotation - b.rotation).norm() < 1e-15);
+            }
+        }
+    }
+
+    #[test]
+    fn delta_pcc_equals_pcc_through_the_coordinate_map() {
+        let pcc = Segment::new(Parametrization::Pcc, 0.098);
+        let dpcc = Segment::new(Parametrization::DeltaPcc { d_delta: 1.3 }, 0.098);
+        let (phi, theta): (f64, f64) = (2.2, 0.8);
+        let q_delta = [theta * 1.3 * phi.cos(), theta * 1.3 * phi.sin(), 0.004];
+        for s in [0.1, 0.5, 1.0] {
+            let a = pcc.local_pose(&[phi, theta, 0.004], s);
+            let b = dpcc.local_pose(&q_delta, s);
+            assert!((a.position - b.position).norm() < 1e-15);
+            assert!((a.rotation - b.rotation).norm() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn straight_segment_is_along_z() {
+        for p in [Parametrization::Pcc, Parametrization::Poly { order: 3 }, Parametrization::DeltaPcc { d_delta: 1.0 }] {
+            let seg = Segment::new(p, 0.2);
+            let q = vec![0.0; seg.dof()];
+            let pose = seg.local_pose(&q, 1.0);
+            assert!((pose.position - Vector3::new(0.0, 0.0, 0.2)).norm() < 1e-15);
+            assert!((pose.rotation - Matrix3::identity()).norm() < 1e-15);
+        }
+    }
+}

@@ -1,0 +1,23 @@
+//! The softilc runner: robot files in RON, and the evaluation behind `softilc model`.
+//! Only this crate (and the xtask) knows files, RON, JSON and the command line.
+//!
+//! ```
+//! use softilc::{evaluate, parse_robot};
+//! use std::path::Path;
+//!
+//! let text = r#"Robot(
+//!     name: "one-delta", gravity: (0.0, 0.0, -9.81),
+//!     segments: [(parametrization: DeltaPcc(d_delta: 1.0), length: 0.098, mass: 1.0,
+//!                 inertia: (3e-4, 3e-4, 0.0), kappa: 10.0, kappa_dl: 2000.0, d: 5.0, d_dl: 20.0)],
+//! )"#;
+//! let robot = parse_robot(text, Path::new("inline.ron")).expect("valid robot");
+//! let report = evaluate(&robot, &[0.1, 0.0, 0.0], None, None).expect("right length");
+//! assert_eq!(report.M.len(), 3);
+//! assert!(evaluate(&robot, &[0.1], None, None).is_err()); // says 3 values were expected
+//! ```
+
+mod report;
+mod robot_file;
+
+pub use report::{EnergyReport, ModelReport, ReportError, evaluate};
+pub use robot_file::{Robot, RobotFileError, RobotSpec, coordinate_names, load_robot, parse_robot};
