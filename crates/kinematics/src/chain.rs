@@ -117,20 +117,19 @@ impl Chain {
             assert_eq!(v.len(), self.dof, "q̇ has {} entries, the chain has {} coordinates", v.len(), self.dof);
         }
         assert_eq!(data.tips.len(), self.segments.len(), "frames data made for another chain");
-        let FramesData { frames, tips, by_segment, points, scratch } = data;
-        let base = FrameState::fixed(self.dof);
+        let FramesData { frames, tips, by_segment, points, scratch, base } = data;
         for (i, seg) in self.segments.iter().enumerate() {
             let range = self.coordinates(i);
             let qi = &q[range.clone()];
             let qdi = qdot.map(|v| &v[range.clone()]);
-            let base_ref = if i == 0 { &base } else { &tips[i - 1] };
+            let base_ref = if i == 0 { &*base } else { &tips[i - 1] };
             for &f in &by_segment[i] {
                 scratch.evaluate(seg, qi, qdi, points[f].s);
                 scratch.compose(base_ref, range.start, &mut frames[f]);
             }
             scratch.evaluate(seg, qi, qdi, 1.0);
             let (done, rest) = tips.split_at_mut(i);
-            let base_ref: &FrameState<T> = if i == 0 { &base } else { &done[i - 1] };
+            let base_ref: &FrameState<T> = if i == 0 { base } else { &done[i - 1] };
             scratch.compose(base_ref, range.start, &mut rest[0]);
         }
     }
@@ -200,6 +199,8 @@ pub struct FramesData<T: Real> {
     by_segment: Vec<Vec<usize>>,
     points: Vec<FramePoint>,
     scratch: LocalScratch<T>,
+    /// The robot base: fixed, at the origin.
+    base: FrameState<T>,
 }
 
 impl<T: Real> FramesData<T> {
@@ -219,6 +220,7 @@ impl<T: Real> FramesData<T> {
             by_segment,
             points: points.to_vec(),
             scratch: LocalScratch::new(max_local),
+            base: FrameState::fixed(chain.dof),
         }
     }
 

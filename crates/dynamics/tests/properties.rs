@@ -1,0 +1,308 @@
+//! Physics invariants over random robots and configurations (proptest).
+
+use actuation::{Actuation, Tendons};
+use dynamics::{
+    Data, Elasticity, MassModel, Model, Payload, SegmentModel, actuation_matrix, bias, coriolis_matrix, energy, forward_dynamics,
+    gravity_energy, gravity_force, mass_matrix, mass_matrix_rate,
+};
+use kinematics::{FramePoint, Parametrization, Segment};
+use nalgebra::{DMatrix, DVector, Vector3};
+use num_dual::Dual64;
+use proptest::prelude::*;
+
+#[derive(Debug, Clone)]
+struct Case {
+    model: Model,
+    q: Vec<f64>,
+    qdot: Vec<f64>,
+    u: Vec<f64>,
+}
+
+fn parametrization() -> impl Strategy<Value = Parametrization> {
+    prop_oneof![
+        Just(Parametrization::Pcc),
+        (0usize..=3).prop_map(|order| Parametrization::Poly { order }),
+        (0.5..2.0f64).prop_map(|d_delta| Parametrization::DeltaPcc { d_delta }),
+    ]
+}
+
+fn segment() -> impl Strategy<Value = SegmentModel> {
+    (
+        parametrization(),
+        prop_oneof![Just(MassModel::Distributed), Just(MassModel::Tip)],
+        0.05..0.5f64,
+        0.1..2.0f64,
+        (1e-5..1e-2f64, 1e-5..1e-2f64, 0.0..1e-3f64),
+        (1.0..20.0f64, 1.0..20.0f64, 500.0..3000.0f64),
+        (0.5..10.0f64, 0.5..10.0f64, 5.0..30.0f64),
+    )
+        // One rigid tip body cannot give inertia to every mode of a Poly segment of order ≥ 2
+        // (M is then singular, as physics says), so tip masses go on 3-coordinate segments.
+        .prop_map(|(p, mass_model, length, mass, (ixx, iyy, izz), (kappa, kappa_phi, kappa_dl), (d, d_phi, d_dl))| SegmentModel {
+            segment: Segment::new(p, length),
+            mass_model: if p.dof() > 3 { MassModel::Distributed } else { mass_model },
+            mass,
+            inertia: Vector3::new(ixx, iyy, izz),
+            elasticity: Elasticity { kappa, kappa_phi, kappa_dl, d, d_phi, d_dl },
+        })
+}
+
+/// A coordinate value away from the Pcc singularity: bends have |θ| ≥ 0.2 rad.
+fn coordinate(p: Parametrization, k: usize, n: usize) -> BoxedStrategy<f64> {
+    let last = k + 1 == n;
+    match p {
+        _ if last => (-0.02..0.02f64).boxed(),
+        Parametrization::Pcc | Parametrization::Poly { .. } if k == 0 => (-3.0..3.0f64).boxed(),
+        Parametrization::Pcc => prop_oneof![(-2.0..-0.2f64), (0.2..2.0f64)].boxed(),
+        Parametrization::Poly { .. } if k == 1 => prop_oneof![(-2.0..-0.2f64), (0.2..2.0f64)].boxed(),
+        Parametrization::Poly { .. } => (-0.5..0.5f64).boxed(),
+        Parametrization::DeltaPcc { .. } => (-1.5..1.5f64).boxed(),
+    }
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (
+        prop::collection::vec(segment(), 1..=3),
+        (-10.0..10.0f64, -10.0..10.0f64, -10.0..10.0f64),
+        0.0..0.3f64,
+        any::<bool>(),
+    )
+        .prop_flat_map(|(segments, (gx, gy, gz), payload, tendons)| {
+            let nseg = segments.len();
+            let actuation = if tendons {
+                Some(Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, nseg - 1)))
+            } else {
+                None
+            };
+            let payloads = vec![Payload { mass: payload, segment: nseg - 1, s: 1.0 }];
+            let model = Model::new(segments.clone(), payloads, Vector3::new(gx, gy, gz), actuation, 8).expect("valid random robot");
+            let q: Vec<BoxedStrategy<f64>> = segments
+                .iter()
+                .flat_map(|s| {
+                    let p = s.segment.parametrization();
+                    let n = p.dof();
+                    (0..n).map(move |k| coordinate(p, k, n))
+                })
+                .collect();
+            let n = model.dof();
+            let m = model.inputs();
+            (Just(model), q, prop::collection::vec(-2.0..2.0f64, n), prop::collection::vec(0.0..5.0f64, m))
+        })
+        .prop_map(|(model, q, qdot, u)| Case { model, q, qdot, u })
+}
+
+fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    (a - b).amax() / a.amax().max(b.amax()).max(1e-300)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn mass_matrix_is_symmetric_positive_definite(c in case()) {
+        let mut data = Data::<f64>::new(&c.model);
+        let m = mass_matrix(&c.model, &mut data, &c.q).clone();
+        prop_assert!(rel(&m, &m.transpose()) < 1e-15);
+        let eig = m.symmetric_eigenvalues();
+        prop_assert!(eig.min() > 0.0, "eigenvalues {eig}");
+    }
+
+    #[test]
+    fn mdot_minus_two_c_is_skew(c in case()) {
+        let mdot = mass_matrix_rate(&c.model, &c.q, &c.qdot);
+        let cm = coriolis_matrix(&c.model, &c.q, &c.qdot);
+        let n = &mdot - &cm * 2.0;
+        let scale = mdot.amax().max(cm.amax()).max(1e-300);
+        prop_assert!((&n + n.transpose()).amax() / scale < 1e-12);
+    }
+
+    #[test]
+    fn direct_coriolis_product_equals_christoffel_matrix_times_velocity(c in case()) {
+        let mut data = Data::<f64>::new(&c.model);
+        bias(&c.model, &mut data, &c.q, &c.qdot);
+        let direct = data.coriolis.clone();
+        let christoffel = coriolis_matrix(&c.model, &c.q, &c.qdot) * DVector::from_column_slice(&c.qdot);
+        let scale = direct.amax().max(christoffel.amax()).max(1e-300);
+        prop_assert!((&direct - &christoffel).amax() / scale < 1e-10, "{direct} vs {christoffel}");
+    }
+
+    #[test]
+    fn gravity_is_the_gradient_of_the_gravity_energy(c in case()) {
+        let mut data = Data::<f64>::new(&c.model);
+        let g = gravity_force(&c.model, &mut data, &c.q).clone();
+        let mut dual_data = Data::<Dual64>::new(&c.model);
+        let n = c.q.len();
+        let grad = DVector::from_fn(n, |k, _| {
+            let q: Vec<Dual64> = c.q.iter().enumerate().map(|(i, &x)| if i == k { Dual64::from(x).derivative() } else { Dual64::from(x) }).collect();
+            gravity_energy(&c.model, &mut dual_data, &q).eps
+        });
+        prop_assert!((&g - &grad).amax() / g.amax().max(1e-12) < 1e-12);
+    }
+
+    #[test]
+    fn jacobians_equal_central_differences_of_the_pose(c in case()) {
+        let chain = c.model.chain();
+        let last = chain.segments().len() - 1;
+        for (segment, s) in [(0, 0.37), (last, 1.0)] {
+            let jac = chain.jacobian(&c.q, segment, s);
+            let h = 1e-6;
+            for k in 0..c.q.len() {
+                let (mut qp, mut qm) = (c.q.clone(), c.q.clone());
+                qp[k] += h;
+                qm[k] -= h;
+                let (pp, pm) = (chain.pose(&qp, segment, s), chain.pose(&qm, segment, s));
+                let dp = (pp.position - pm.position) / (2.0 * h);
+                let dr = (pp.rotation - pm.rotation) / (2.0 * h);
+                let omega = kinematics::vee_of_skew_part(&(dr * chain.pose(&c.q, segment, s).rotation.transpose()));
+                for r in 0..3 {
+                    prop_assert!((jac[(r, k)] - dp[r]).abs() < 1e-7, "linear ({r},{k})");
+                    prop_assert!((jac[(r + 3, k)] - omega[r]).abs() < 1e-7, "angular ({r},{k})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn frame_pass_agrees_with_the_jacobian_and_its_rate(c in case()) {
+        // The allocation-free pass: same J as the autodiff Jacobian, J q̇ as velocity, and a bias
+        // acceleration equal to the central difference of J(q) q̇ along q̇.
+        let chain = c.model.chain();
+        let last = chain.segments().len() - 1;
+        let point = FramePoint { segment: last, s: 0.8 };
+        let mut data = chain.frames_data::<f64>(&[point]);
+        chain.update_frames(&mut data, &c.q, Some(&c.qdot));
+        let f = &data.frames()[0];
+        let jac = chain.jacobian(&c.q, last, 0.8);
+        let qd = DVector::from_column_slice(&c.qdot);
+        let v = &jac * &qd;
+        let h = 1e-6;
+        let shifted = |sign: f64| {
+            let q: Vec<f64> = c.q.iter().zip(&c.qdot).map(|(x, v)| x + sign * h * v).collect();
+            chain.jacobian(&q, last, 0.8) * &qd
+        };
+        let jdot_qdot = (shifted(1.0) - shifted(-1.0)) / (2.0 * h);
+        for r in 0..3 {
+            for k in 0..c.q.len() {
+                prop_assert!((f.jacobian_linear[k][r] - jac[(r, k)]).abs() < 1e-13);
+                prop_assert!((f.jacobian_angular[k][r] - jac[(r + 3, k)]).abs() < 1e-13);
+            }
+            prop_assert!((f.linear_velocity[r] - v[r]).abs() < 1e-12 * (1.0 + v.amax()));
+            prop_assert!((f.angular_velocity[r] - v[r + 3]).abs() < 1e-12 * (1.0 + v.amax()));
+            let scale = 1.0 + jdot_qdot.amax();
+            prop_assert!((f.linear_bias[r] - jdot_qdot[r]).abs() < 1e-6 * scale);
+            prop_assert!((f.angular_bias[r] - jdot_qdot[r + 3]).abs() < 1e-6 * scale);
+        }
+    }
+
+    #[test]
+    fn power_balance_of_forward_dynamics(c in case()) {
+        // Along the motion q̈ = FD(q, q̇, u): dE/dt = q̇ᵀ (A u − D q̇), E = T + U_g + U_e.
+        let model = &c.model;
+        let mut data = Data::<f64>::new(model);
+        let qddot = match forward_dynamics(model, &mut data, &c.q, &c.qdot, &c.u, None) {
+            Ok(a) => a.clone(),
+            Err(e) => return Err(TestCaseError::fail(format!("{e}"))),
+        };
+        let a = actuation_matrix(model, &mut data, &c.q).clone();
+        let qd = DVector::from_column_slice(&c.qdot);
+        let u = DVector::from_column_slice(&c.u);
+        let supplied = if c.u.is_empty() { 0.0 } else { qd.dot(&(&a * &u)) };
+        let dissipated = qd.dot(&(model.damping() * &qd));
+        let mut dual = Data::<Dual64>::new(model);
+        let q: Vec<Dual64> = c.q.iter().zip(&c.qdot).map(|(&x, &v)| Dual64::new(x, v)).collect();
+        let v: Vec<Dual64> = c.qdot.iter().zip(qddot.iter()).map(|(&x, &acc)| Dual64::new(x, acc)).collect();
+        let de_dt = energy(model, &mut dual, &q, &v).total().eps;
+        let scale = supplied.abs() + dissipated.abs() + 1e-9;
+        prop_assert!((de_dt - (supplied - dissipated)).abs() / scale < 1e-8, "dE/dt {de_dt} vs {}", supplied - dissipated);
+    }
+}
+
+/// ΔPCC equals PCC through `Δx = θ d cos φ`, `Δy = θ d sin φ` (θ ≠ 0): same poses, and the
+/// PCC mass matrix is the pull-back `Fᵀ M_Δ F` of the ΔPCC one, `F = ∂(Δx, Δy, δL)/∂(φ, θ, δL)`.
+#[test]
+fn delta_pcc_is_pcc_through_the_coordinate_map() {
+    let build = |p: Parametrization| {
+        let seg = SegmentModel {
+            segment: Segment::new(p, 0.098),
+            mass_model: MassModel::Distributed,
+            mass: 1.0,
+            inertia: Vector3::new(3e-4, 2e-4, 1e-5),
+            elasticity: Elasticity { kappa: 10.0, kappa_phi: 0.0, kappa_dl: 2000.0, d: 5.0, d_phi: 0.0, d_dl: 20.0 },
+        };
+        Model::new(vec![seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
+    };
+    let d = 1.7;
+    let pcc = build(Parametrization::Pcc);
+    let delta = build(Parametrization::DeltaPcc { d_delta: d });
+    for &(phi, theta, dl) in &[(0.3, 0.9, 0.001), (-2.0, 0.2, -0.003), (2.8, 1.4, 0.0)] {
+        let qp = [phi, theta, dl];
+        let qd = [theta * d * f64::cos(phi), theta * d * f64::sin(phi), dl];
+        let f = DMatrix::from_row_slice(3, 3, &[
+            -theta * d * f64::sin(phi), d * f64::cos(phi), 0.0,
+            theta * d * f64::cos(phi), d * f64::sin(phi), 0.0,
+            0.0, 0.0, 1.0,
+        ]);
+        let (a, b) = (pcc.chain().tip_pose(&qp), delta.chain().tip_pose(&qd));
+        assert!((a.position - b.position).norm() < 1e-15 && (a.rotation - b.rotation).norm() < 1e-15);
+        let mp = mass_matrix(&pcc, &mut Data::new(&pcc), &qp).clone();
+        let md = mass_matrix(&delta, &mut Data::new(&delta), &qd).clone();
+        assert!(rel(&mp, &(f.transpose() * md * &f)) < 1e-13);
+        let gp = gravity_energy(&pcc, &mut Data::new(&pcc), &qp);
+        let gd = gravity_energy(&delta, &mut Data::new(&delta), &qd);
+        assert!((gp - gd).abs() < 1e-15);
+    }
+}
+
+/// The closed-form PCC segment and the same segment as `Poly { order: 0 }` (whose position is a
+/// Gauss–Legendre quadrature of the tangent) give the same dynamics.
+#[test]
+fn pcc_closed_form_and_poly0_quadrature_give_the_same_dynamics() {
+    let build = |p: Parametrization| {
+        let seg = SegmentModel {
+            segment: Segment::new(p, 0.3),
+            mass_model: MassModel::Distributed,
+            mass: 0.25,
+            inertia: Vector3::new(5e-3, 5e-3, 0.0),
+            elasticity: Elasticity { kappa: 10.0, kappa_phi: 10.0, kappa_dl: 1000.0, d: 5.0, d_phi: 5.0, d_dl: 10.0 },
+        };
+        Model::new(vec![seg.clone(), seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
+    };
+    let (a, b) = (build(Parametrization::Pcc), build(Parametrization::Poly { order: 0 }));
+    let q = [0.7, 1.9, 0.004, -1.2, 0.6, -0.01];
+    let qd = [0.3, -0.8, 0.1, 1.1, 0.4, -0.2];
+    let (mut da, mut db) = (Data::new(&a), Data::new(&b));
+    let (na, nb) = (bias(&a, &mut da, &q, &qd).clone(), bias(&b, &mut db, &q, &qd).clone());
+    assert!((&na - &nb).amax() / na.amax() < 1e-13);
+    let (ma, mb) = (mass_matrix(&a, &mut da, &q).clone(), mass_matrix(&b, &mut db, &q).clone());
+    assert!(rel(&ma, &mb) < 1e-13);
+}
+
+/// Straight `Pcc` has no inertia in φ: forward dynamics reports the singularity, and ΔPCC at
+/// the same straight pose is regular and finite.
+#[test]
+fn pcc_singularity_is_reported_and_delta_pcc_is_regular_through_it() {
+    let build = |p: Parametrization| {
+        let seg = SegmentModel {
+            segment: Segment::new(p, 0.098),
+            mass_model: MassModel::Distributed,
+            mass: 1.0,
+            inertia: Vector3::new(3e-4, 3e-4, 0.0),
+            elasticity: Elasticity { kappa: 10.0, kappa_phi: 10.0, kappa_dl: 2000.0, d: 5.0, d_phi: 5.0, d_dl: 20.0 },
+        };
+        Model::new(vec![seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
+    };
+    let pcc = build(Parametrization::Pcc);
+    let err = forward_dynamics(&pcc, &mut Data::new(&pcc), &[0.0; 3], &[0.0; 3], &[], None).expect_err("singular");
+    assert!(matches!(err, dynamics::DynamicsError::SingularMass { .. }));
+    let delta = build(Parametrization::DeltaPcc { d_delta: 1.0 });
+    let mut data = Data::<f64>::new(&delta);
+    for q in [[0.0, 0.0, 0.0], [1e-9, -1e-9, 0.0], [1e-4, 0.0, 0.0]] {
+        let a = forward_dynamics(&delta, &mut data, &q, &[0.1, -0.2, 0.0], &[], None).expect("regular");
+        assert!(a.iter().all(|x| x.is_finite()));
+    }
+    // And smooth: a 1e-7 step off straight changes q̈ (≈ 10³ here, stiff damping) by a relative
+    // amount of the order of the step times the Lipschitz constant, not by a jump.
+    let a0 = forward_dynamics(&delta, &mut data, &[0.0; 3], &[0.1, -0.2, 0.0], &[], None).expect("regular").clone();
+    let a1 = forward_dynamics(&delta, &mut data, &[1e-7, 0.0, 0.0], &[0.1, -0.2, 0.0], &[], None).expect("regular").clone();
+    assert!((&a0 - &a1).amax() < 1e-5 * a0.amax(), "{a0} {a1}");
+}
