@@ -5,7 +5,8 @@ use crate::pose::Pose;
 use crate::scalar::{Real, vee_of_skew_part};
 use crate::segment::Segment;
 use nalgebra::{DMatrix, Matrix3, Vector3};
-use num_dual::{Dual, Dual2};
+use nalgebra::{Const, U1};
+use num_dual::{Derivative, Dual, Dual2, DualVec};
 use std::ops::Range;
 
 /// Segments in series: segment `i` starts at the tip frame of segment `i − 1`, segment 0 at the
@@ -124,13 +125,21 @@ impl Chain {
             let qdi = qdot.map(|v| &v[range.clone()]);
             let base_ref = if i == 0 { &*base } else { &tips[i - 1] };
             for &f in &by_segment[i] {
-                scratch.evaluate(seg, qi, qdi, points[f].s);
-                scratch.compose(base_ref, range.start, &mut frames[f]);
+                if points[f].s != 1.0 {
+                    scratch.evaluate(seg, qi, qdi, points[f].s);
+                    scratch.compose(base_ref, range.start, &mut frames[f]);
+                }
             }
             scratch.evaluate(seg, qi, qdi, 1.0);
             let (done, rest) = tips.split_at_mut(i);
             let base_ref: &FrameState<T> = if i == 0 { base } else { &done[i - 1] };
             scratch.compose(base_ref, range.start, &mut rest[0]);
+            // Frames at the tip are the tip frame: copy instead of evaluating twice.
+            for &f in &by_segment[i] {
+                if points[f].s == 1.0 {
+                    frames[f].copy_from(&rest[0]);
+                }
+            }
         }
     }
 }
@@ -179,6 +188,18 @@ impl<T: Real> FrameState<T> {
             linear_bias: z,
             angular_bias: z,
         }
+    }
+
+    /// Copies `other` into `self` without allocating (both made for the same chain).
+    fn copy_from(&mut self, other: &Self) {
+        self.pose = other.pose;
+        self.jacobian_linear.copy_from_slice(&other.jacobian_linear);
+        self.jacobian_angular.copy_from_slice(&other.jacobian_angular);
+        self.active = other.active;
+        self.linear_velocity = other.linear_velocity;
+        self.angular_velocity = other.angular_velocity;
+        self.linear_bias = other.linear_bias;
+        self.angular_bias = other.angular_bias;
     }
 
     /// `J_vᵀ f + J_ωᵀ τ` added into `out` (n entries): the generalised force of a wrench
@@ -280,19 +301,13 @@ impl<T: Real> LocalScratch<T> {
     fn evaluate(&mut self, seg: &Segment, q: &[T], qdot: Option<&[T]>, s: f64) {
         let n = q.len();
         self.dof = n;
-        for (d, &x) in self.dual[..n].iter_mut().zip(q) {
-            *d = Dual::from_re(x);
-        }
-        for k in 0..n {
-            self.dual[k].eps = T::from(1.0);
-            let pose = seg.local_pose(&self.dual[..n], s);
-            self.dual[k].eps = T::from(0.0);
-            if k == 0 {
-                self.rotation = pose.rotation.map(|x| x.re);
-                self.position = pose.position.map(|x| x.re);
-            }
-            self.dp[k] = pose.position.map(|x| x.eps);
-            self.domega[k] = vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * self.rotation.transpose()));
+        // One multi-direction pass for the usual sizes, one pass per direction otherwise.
+        match n {
+            3 => self.jacobian_in_one_pass::<3>(seg, q, s),
+            4 => self.jacobian_in_one_pass::<4>(seg, q, s),
+            5 => self.jacobian_in_one_pass::<5>(seg, q, s),
+            6 => self.jacobian_in_one_pass::<6>(seg, q, s),
+            _ => self.jacobian_by_directions(seg, q, s),
         }
         if n == 0 {
             let pose = seg.local_pose(q, s);
@@ -311,6 +326,41 @@ impl<T: Real> LocalScratch<T> {
             self.omega = vee_of_skew_part(&(pose.rotation.map(|x| x.v1) * rt));
             // R̈ Rᵀ = [ω̇]× + [ω]×², whose skew part is [ω̇]×.
             self.angular_acceleration = vee_of_skew_part(&(pose.rotation.map(|x| x.v2) * rt));
+        }
+    }
+
+    fn jacobian_by_directions(&mut self, seg: &Segment, q: &[T], s: f64) {
+        let n = q.len();
+        for (d, &x) in self.dual[..n].iter_mut().zip(q) {
+            *d = Dual::from_re(x);
+        }
+        for k in 0..n {
+            self.dual[k].eps = T::from(1.0);
+            let pose = seg.local_pose(&self.dual[..n], s);
+            self.dual[k].eps = T::from(0.0);
+            if k == 0 {
+                self.rotation = pose.rotation.map(|x| x.re);
+                self.position = pose.position.map(|x| x.re);
+            }
+            self.dp[k] = pose.position.map(|x| x.eps);
+            self.domega[k] = vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * self.rotation.transpose()));
+        }
+    }
+
+    fn jacobian_in_one_pass<const N: usize>(&mut self, seg: &Segment, q: &[T], s: f64) {
+        let seeded: [DualVec<T, Const<N>>; N] =
+            std::array::from_fn(|j| DualVec::new(q[j], Derivative::derivative_generic(Const::<N>, U1, j)));
+        let pose = seg.local_pose(&seeded, s);
+        self.rotation = pose.rotation.map(|x| x.re);
+        self.position = pose.position.map(|x| x.re);
+        let grad = |x: &DualVec<T, Const<N>>| x.eps.clone().unwrap_generic(Const::<N>, U1);
+        let dp: [_; 3] = std::array::from_fn(|r| grad(&pose.position[r]));
+        let dr: [_; 9] = std::array::from_fn(|i| grad(&pose.rotation[i]));
+        let rt = self.rotation.transpose();
+        for k in 0..N {
+            self.dp[k] = Vector3::new(dp[0][k], dp[1][k], dp[2][k]);
+            let drk = Matrix3::from_fn(|r, c| dr[r + 3 * c][k]);
+            self.domega[k] = vee_of_skew_part(&(drk * rt));
         }
     }
 

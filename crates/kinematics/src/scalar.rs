@@ -39,6 +39,31 @@ pub fn versine_ratio_of_squared<T: Real>(u: T) -> T {
     T::from(0.5) * half_angle_sinc * half_angle_sinc
 }
 
+/// `(sin x / x, (1 − cos x)/x²)` as functions of `u = x²`, sharing one `sin_cos(x/2)`:
+/// `sin x / x = 2 sin(x/2) cos(x/2) / x`, `(1 − cos x)/x² = 2 sin²(x/2) / x²` (no cancellation).
+#[inline]
+pub fn sinc_and_versine_of_squared<T: Real>(u: T) -> (T, T) {
+    if u.re() < SERIES_BELOW {
+        (sinc_of_squared(u), versine_ratio_of_squared(u))
+    } else {
+        let x = u.sqrt();
+        let (sh, ch) = (x * T::from(0.5)).sin_cos();
+        let two_sh = sh * T::from(2.0);
+        (two_sh * ch / x, two_sh * sh / u)
+    }
+}
+
+/// Rotation by the angle `|w|` about an axis in the xy-plane, `w = (w_x, w_y, 0)`: Rodrigues'
+/// formula with `[w]×² = w wᵀ − |w|² I` written out (every segment bends about such an axis).
+#[inline]
+pub fn rotation_about_planar_axis<T: Real>(wx: T, wy: T) -> nalgebra::Matrix3<T> {
+    let u = wx * wx + wy * wy;
+    let (a, b) = sinc_and_versine_of_squared(u);
+    let one = T::from(1.0);
+    let (awx, awy, bxy) = (a * wx, a * wy, b * wx * wy);
+    Matrix3::new(one - b * wy * wy, bxy, awy, bxy, one - b * wx * wx, -awx, -awy, awx, one - b * u)
+}
+
 /// Rotation matrix of the rotation vector `w` (axis × angle), by Rodrigues' formula with the
 /// series branches above: smooth through `w = 0`.
 pub fn rotation_from_vector<T: Real>(w: &Vector3<T>) -> Matrix3<T> {
@@ -101,6 +126,19 @@ mod tests {
         let lo = sinc_of_squared(Dual2_64::from_re(SERIES_BELOW * 0.999_999).derivative());
         let hi = sinc_of_squared(Dual2_64::from_re(SERIES_BELOW * 1.000_001).derivative());
         assert!((lo.v1 - hi.v1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn planar_axis_form_equals_general_rodrigues() {
+        for (wx, wy) in [(0.3f64, -1.2f64), (1e-9, 2e-9), (0.0, 0.0), (2.5, 1.9)] {
+            let a = rotation_about_planar_axis(wx, wy);
+            let b = rotation_from_vector(&Vector3::new(wx, wy, 0.0));
+            assert!((a - b).norm() < 1e-15);
+        }
+        for u in [1e-6f64, 2e-3, 0.7, 9.0] {
+            let (s, v) = sinc_and_versine_of_squared(u);
+            assert!((s - sinc_of_squared(u)).abs() < 1e-16 && (v - versine_ratio_of_squared(u)).abs() < 1e-16);
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use crate::pose::Pose;
 use crate::quadrature::UnitQuadrature;
-use crate::scalar::{Real, rotation_from_vector, sinc_of_squared, versine_ratio_of_squared};
+use crate::scalar::{Real, rotation_about_planar_axis, sinc_and_versine_of_squared};
 use nalgebra::Vector3;
 use std::num::NonZeroUsize;
 
@@ -90,24 +90,23 @@ impl Segment {
                 let (phi, theta, elongation) = (q[0], q[1], q[2]);
                 let (sin_phi, cos_phi) = phi.sin_cos();
                 let bend = theta * sr;
-                let w = Vector3::new(-sin_phi * bend, cos_phi * bend, T::from(0.0));
-                let u = bend * bend;
+                let (wx, wy) = (-sin_phi * bend, cos_phi * bend);
+                let (sinc, versine) = sinc_and_versine_of_squared(bend * bend);
                 let arc = T::from(self.length) + elongation;
                 // (1 − cos θs)/θ = θ s² (1 − cos θs)/(θs)²; sin θs/θ = s sinc(θs).
-                let lateral = arc * theta * T::from(s * s) * versine_ratio_of_squared(u);
-                let position =
-                    Vector3::new(cos_phi * lateral, sin_phi * lateral, arc * sr * sinc_of_squared(u));
-                Pose { rotation: rotation_from_vector(&w), position }
+                let lateral = arc * theta * T::from(s * s) * versine;
+                let position = Vector3::new(cos_phi * lateral, sin_phi * lateral, arc * sr * sinc);
+                Pose { rotation: rotation_about_planar_axis(wx, wy), position }
             }
             Parametrization::DeltaPcc { d_delta } => {
                 let inv_d = T::from(1.0 / d_delta);
                 let (dx, dy, elongation) = (q[0] * inv_d, q[1] * inv_d, q[2]);
-                let w = Vector3::new(-dy * sr, dx * sr, T::from(0.0));
-                let u = (dx * dx + dy * dy) * T::from(s * s);
+                let (wx, wy) = (-dy * sr, dx * sr);
+                let (sinc, versine) = sinc_and_versine_of_squared(wx * wx + wy * wy);
                 let arc = T::from(self.length) + elongation;
-                let lateral = arc * T::from(s * s) * versine_ratio_of_squared(u);
-                let position = Vector3::new(dx * lateral, dy * lateral, arc * sr * sinc_of_squared(u));
-                Pose { rotation: rotation_from_vector(&w), position }
+                let lateral = arc * T::from(s * s) * versine;
+                let position = Vector3::new(dx * lateral, dy * lateral, arc * sr * sinc);
+                Pose { rotation: rotation_about_planar_axis(wx, wy), position }
             }
             Parametrization::Poly { order } => {
                 let phi = q[0];
@@ -115,7 +114,6 @@ impl Segment {
                 let elongation = q[order + 2];
                 let (sin_phi, cos_phi) = phi.sin_cos();
                 let alpha = poly_alpha(thetas, s);
-                let w = Vector3::new(-sin_phi * alpha, cos_phi * alpha, T::from(0.0));
                 // p(s) = (L + δL) ∫₀ˢ [cos φ sin α, sin φ sin α, cos α] dσ, Gauss–Legendre on [0, s].
                 let mut planar = T::from(0.0);
                 let mut axial = T::from(0.0);
@@ -127,7 +125,7 @@ impl Segment {
                 let scale = (T::from(self.length) + elongation) * sr;
                 let position =
                     Vector3::new(cos_phi * planar * scale, sin_phi * planar * scale, axial * scale);
-                Pose { rotation: rotation_from_vector(&w), position }
+                Pose { rotation: rotation_about_planar_axis(-sin_phi * alpha, cos_phi * alpha), position }
             }
         }
     }
