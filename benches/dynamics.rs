@@ -17,7 +17,17 @@ fn model_benches(c: &mut Criterion) {
             b.iter(|| bias(model, &mut data, black_box(&r.q), black_box(&r.qdot))[0])
         });
         c.bench_function(&format!("forward_dynamics/{}", r.id), |b| {
-            b.iter(|| forward_dynamics(model, &mut data, black_box(&r.q), black_box(&r.qdot), black_box(&r.u), None).map(|a| a[0]))
+            b.iter(|| {
+                forward_dynamics(
+                    model,
+                    &mut data,
+                    black_box(&r.q),
+                    black_box(&r.qdot),
+                    black_box(&r.u),
+                    None,
+                )
+                .map(|a| a[0])
+            })
         });
         // For comparison: C q̇ through the full Christoffel tensor (n dual passes of M).
         let qdot = DVector::from_column_slice(&r.qdot);

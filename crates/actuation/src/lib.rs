@@ -41,8 +41,14 @@ pub struct Tendons {
 impl Tendons {
     /// `count` tendons at `β_j = 2π j / count`.
     pub fn evenly_spaced(count: usize, radius: f64, segment: usize) -> Self {
-        let angles = (0..count).map(|j| std::f64::consts::TAU * j as f64 / count as f64).collect();
-        Self { radius, angles, segment }
+        let angles = (0..count)
+            .map(|j| std::f64::consts::TAU * j as f64 / count as f64)
+            .collect();
+        Self {
+            radius,
+            angles,
+            segment,
+        }
     }
 
     /// Tip-frame attachment point `r_j = ρ [cos β_j, sin β_j, 0]` (m).
@@ -81,7 +87,9 @@ pub enum ActuationError {
         segments: usize,
     },
     /// Non-positive radius, or fewer than three tendons (the wrench map needs rank 3).
-    #[error("tendon set needs radius > 0 and at least 3 tendons whose wrench map has rank 3 (radius {radius}, {count} tendons)")]
+    #[error(
+        "tendon set needs radius > 0 and at least 3 tendons whose wrench map has rank 3 (radius {radius}, {count} tendons)"
+    )]
     Geometry {
         /// Radius given (m).
         radius: f64,
@@ -126,19 +134,27 @@ impl Actuation {
     /// Checks the actuation against the chain it drives.
     pub fn validate(&self, chain: &Chain) -> Result<(), ActuationError> {
         match self {
-            Actuation::Direct(a) if a.nrows() != chain.dof() => {
-                Err(ActuationError::DirectRows { rows: a.nrows(), dof: chain.dof() })
-            }
+            Actuation::Direct(a) if a.nrows() != chain.dof() => Err(ActuationError::DirectRows {
+                rows: a.nrows(),
+                dof: chain.dof(),
+            }),
             Actuation::Direct(_) => Ok(()),
             Actuation::TipTendons(t) | Actuation::RoutedTendons(t) => {
                 let segments = chain.segments().len();
                 if t.segment >= segments {
-                    return Err(ActuationError::Segment { segment: t.segment, segments });
+                    return Err(ActuationError::Segment {
+                        segment: t.segment,
+                        segments,
+                    });
                 }
                 let w = t.wrench_map();
-                let rank_ok = t.angles.len() >= 3 && w.clone().svd(false, false).rank(1e-9 * t.radius.max(1.0)) == 3;
-                if !(t.radius > 0.0 && t.radius.is_finite()) || !rank_ok {
-                    return Err(ActuationError::Geometry { radius: t.radius, count: t.angles.len() });
+                let rank_ok = t.angles.len() >= 3
+                    && w.clone().svd(false, false).rank(1e-9 * t.radius.max(1.0)) == 3;
+                if !(t.radius > 0.0 && t.radius.is_finite() && rank_ok) {
+                    return Err(ActuationError::Geometry {
+                        radius: t.radius,
+                        count: t.angles.len(),
+                    });
                 }
                 Ok(())
             }
@@ -156,7 +172,10 @@ impl Actuation {
     /// The frame whose pose and Jacobian [`Actuation::matrix_into`] needs, if any.
     pub fn frame_point(&self) -> Option<FramePoint> {
         match self {
-            Actuation::TipTendons(t) => Some(FramePoint { segment: t.segment, s: 1.0 }),
+            Actuation::TipTendons(t) => Some(FramePoint {
+                segment: t.segment,
+                s: 1.0,
+            }),
             _ => None,
         }
     }
@@ -166,8 +185,18 @@ impl Actuation {
     ///
     /// # Panics
     /// If `out` has the wrong shape, or tip tendons are given no frame.
-    pub fn matrix_into<T: Real>(&self, chain: &Chain, q: &[T], frame: Option<&FrameState<T>>, out: &mut DMatrix<T>) {
-        assert_eq!(out.shape(), (chain.dof(), self.inputs()), "actuation matrix buffer shape");
+    pub fn matrix_into<T: Real>(
+        &self,
+        chain: &Chain,
+        q: &[T],
+        frame: Option<&FrameState<T>>,
+        out: &mut DMatrix<T>,
+    ) {
+        assert_eq!(
+            out.shape(),
+            (chain.dof(), self.inputs()),
+            "actuation matrix buffer shape"
+        );
         out.fill(T::from(0.0));
         match self {
             Actuation::Direct(a) => {
@@ -250,7 +279,11 @@ impl Actuation {
     /// with every `u_j` in `[limits.min, limits.max]`. Among exact solutions it returns the one
     /// nearest the pre-tension `limits.min`; a request outside the reachable set is met as
     /// closely as the limits allow and reported with `met = false`.
-    pub fn distribute(&self, v: &[f64], limits: TensionLimits) -> Result<TensionDistribution, ActuationError> {
+    pub fn distribute(
+        &self,
+        v: &[f64],
+        limits: TensionLimits,
+    ) -> Result<TensionDistribution, ActuationError> {
         match self {
             Actuation::Direct(_) => Err(ActuationError::NotTendons),
             Actuation::TipTendons(t) | Actuation::RoutedTendons(t) => {

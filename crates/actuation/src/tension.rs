@@ -42,9 +42,16 @@ impl TensionDistribution {
 /// Relative weight of "stay near the pre-tension" against "meet the request".
 const REGULARISATION: f64 = 1e-10;
 
-pub(crate) fn distribute(w: &DMatrix<f64>, v: &[f64], limits: TensionLimits) -> Result<TensionDistribution, ActuationError> {
+pub(crate) fn distribute(
+    w: &DMatrix<f64>,
+    v: &[f64],
+    limits: TensionLimits,
+) -> Result<TensionDistribution, ActuationError> {
     if v.len() != 3 {
-        return Err(ActuationError::RequestLength { got: v.len(), expected: 3 });
+        return Err(ActuationError::RequestLength {
+            got: v.len(),
+            expected: 3,
+        });
     }
     let TensionLimits { min, max } = limits;
     if !(min.is_finite() && max.is_finite() && 0.0 <= min && min <= max) {
@@ -127,7 +134,12 @@ fn box_qp(h: &DMatrix<f64>, c: &DVector<f64>, lo: f64, hi: f64) -> DVector<f64> 
     u
 }
 
-fn solve_on_free(h: &DMatrix<f64>, c: &DVector<f64>, u: &DVector<f64>, free: &[usize]) -> DVector<f64> {
+fn solve_on_free(
+    h: &DMatrix<f64>,
+    c: &DVector<f64>,
+    u: &DVector<f64>,
+    free: &[usize],
+) -> DVector<f64> {
     let k = free.len();
     if k == 0 {
         return DVector::zeros(0);
@@ -135,20 +147,35 @@ fn solve_on_free(h: &DMatrix<f64>, c: &DVector<f64>, u: &DVector<f64>, free: &[u
     let hff = DMatrix::from_fn(k, k, |a, b| h[(free[a], free[b])]);
     let rhs = DVector::from_fn(k, |a, _| {
         let j = free[a];
-        c[j] - (0..u.len()).filter(|i| !free.contains(i)).map(|i| h[(j, i)] * u[i]).sum::<f64>()
+        c[j] - (0..u.len())
+            .filter(|i| !free.contains(i))
+            .map(|i| h[(j, i)] * u[i])
+            .sum::<f64>()
     });
     match hff.clone().cholesky() {
         Some(ch) => ch.solve(&rhs),
-        None => hff.lu().solve(&rhs).unwrap_or_else(|| DVector::from_fn(k, |a, _| u[free[a]])),
+        None => hff
+            .lu()
+            .solve(&rhs)
+            .unwrap_or_else(|| DVector::from_fn(k, |a, _| u[free[a]])),
     }
 }
 
 /// Removes the small bias of the regularisation: on the final active set, take the exact
 /// solution nearest the preferred tensions if it exists and stays within the bounds.
-fn polish_exact(w: &DMatrix<f64>, v: &DVector<f64>, preferred: &DVector<f64>, lo: f64, hi: f64, u: &mut DVector<f64>) {
+fn polish_exact(
+    w: &DMatrix<f64>,
+    v: &DVector<f64>,
+    preferred: &DVector<f64>,
+    lo: f64,
+    hi: f64,
+    u: &mut DVector<f64>,
+) {
     let m = u.len();
     let tol = 1e-12 * (1.0 + hi);
-    let free: Vec<usize> = (0..m).filter(|&j| u[j] > lo + tol && u[j] < hi - tol).collect();
+    let free: Vec<usize> = (0..m)
+        .filter(|&j| u[j] > lo + tol && u[j] < hi - tol)
+        .collect();
     if free.len() < 3 {
         return;
     }
@@ -159,7 +186,9 @@ fn polish_exact(w: &DMatrix<f64>, v: &DVector<f64>, preferred: &DVector<f64>, lo
     }
     let pf = DVector::from_fn(free.len(), |a, _| preferred[free[a]]);
     let gram = &wf * wf.transpose();
-    let Some(inv) = gram.try_inverse() else { return };
+    let Some(inv) = gram.try_inverse() else {
+        return;
+    };
     let uf = &pf + wf.transpose() * (inv * (rest - &wf * &pf));
     if uf.iter().all(|&x| x >= lo - tol && x <= hi + tol) {
         for (a, &j) in free.iter().enumerate() {

@@ -10,7 +10,9 @@ fn one_segment(p: Parametrization) -> Chain {
 fn p_mapping_inverts_the_wrench_map() {
     let act = Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 0));
     let p = act.p_mapping().expect("tendons have P");
-    let Actuation::TipTendons(t) = &act else { unreachable!() };
+    let Actuation::TipTendons(t) = &act else {
+        unreachable!()
+    };
     let wp = t.wrench_map() * p;
     assert!((wp - DMatrix::<f64>::identity(3, 3)).norm() < 1e-12);
 }
@@ -28,7 +30,8 @@ fn tip_tendons_at_the_straight_pose_match_routed_tendons() {
 #[test]
 fn tendon_on_plus_x_bends_towards_plus_x_and_compresses() {
     let chain = one_segment(Parametrization::DeltaPcc { d_delta: 1.0 });
-    let a = Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 0)).matrix(&chain, &[0.0, 0.0, 0.0]);
+    let a =
+        Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 0)).matrix(&chain, &[0.0, 0.0, 0.0]);
     assert!(a[(0, 0)] > 0.0, "pull at β = 0 drives Δx up");
     assert!(a[(2, 0)] < 0.0, "every pull shortens the segment");
 }
@@ -36,13 +39,35 @@ fn tendon_on_plus_x_bends_towards_plus_x_and_compresses() {
 #[test]
 fn bad_set_ups_are_rejected() {
     let chain = one_segment(Parametrization::Pcc);
-    assert!(Actuation::TipTendons(Tendons::evenly_spaced(2, 0.02, 0)).validate(&chain).is_err());
-    assert!(Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 3)).validate(&chain).is_err());
-    assert!(Actuation::TipTendons(Tendons::evenly_spaced(4, 0.0, 0)).validate(&chain).is_err());
-    assert!(Actuation::Direct(DMatrix::zeros(2, 3)).validate(&chain).is_err());
+    assert!(
+        Actuation::TipTendons(Tendons::evenly_spaced(2, 0.02, 0))
+            .validate(&chain)
+            .is_err()
+    );
+    assert!(
+        Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 3))
+            .validate(&chain)
+            .is_err()
+    );
+    assert!(
+        Actuation::TipTendons(Tendons::evenly_spaced(4, 0.0, 0))
+            .validate(&chain)
+            .is_err()
+    );
+    assert!(
+        Actuation::Direct(DMatrix::zeros(2, 3))
+            .validate(&chain)
+            .is_err()
+    );
     let act = Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 0));
-    assert!(matches!(act.distribute(&[0.0, 0.0], TensionLimits { min: 0.1, max: 1.0 }), Err(ActuationError::RequestLength { .. })));
-    assert!(matches!(act.distribute(&[0.0; 3], TensionLimits { min: 2.0, max: 1.0 }), Err(ActuationError::Limits { .. })));
+    assert!(matches!(
+        act.distribute(&[0.0, 0.0], TensionLimits { min: 0.1, max: 1.0 }),
+        Err(ActuationError::RequestLength { .. })
+    ));
+    assert!(matches!(
+        act.distribute(&[0.0; 3], TensionLimits { min: 2.0, max: 1.0 }),
+        Err(ActuationError::Limits { .. })
+    ));
 }
 
 #[test]
@@ -50,12 +75,16 @@ fn an_unreachable_request_is_saturated_and_reported() {
     let act = Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 0));
     let limits = TensionLimits { min: 0.5, max: 5.0 };
     // Pushing (fz > 0) is impossible for tendons that only pull.
-    let out = act.distribute(&[0.0, 0.0, 3.0], limits).expect("valid request");
+    let out = act
+        .distribute(&[0.0, 0.0, 3.0], limits)
+        .expect("valid request");
     assert!(out.saturated());
     assert!(out.tensions.iter().all(|&u| (0.5..=5.0).contains(&u)));
     assert!(out.at_min.iter().all(|&b| b));
     // A bending moment above 2·ρ·u_max cannot be met either.
-    let out = act.distribute(&[0.0, 0.5, -10.0], limits).expect("valid request");
+    let out = act
+        .distribute(&[0.0, 0.5, -10.0], limits)
+        .expect("valid request");
     assert!(out.saturated() && out.at_max.iter().any(|&b| b));
 }
 
@@ -69,7 +98,7 @@ proptest! {
         let out = act.distribute(&[tau_x, tau_y, fz], limits).expect("valid request");
         prop_assert!(out.met, "{out:?}");
         prop_assert!((out.achieved[0] - tau_x).abs() < 1e-9 && (out.achieved[1] - tau_y).abs() < 1e-9);
-        prop_assert!(out.tensions.iter().all(|&u| u >= 0.5 - 1e-12 && u <= 20.0 + 1e-12));
+        prop_assert!(out.tensions.iter().all(|&u| (0.5 - 1e-12..=20.0 + 1e-12).contains(&u)));
     }
 
     #[test]

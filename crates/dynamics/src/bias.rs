@@ -11,7 +11,12 @@ use nalgebra::{DVector, Vector3};
 
 /// Evaluates the frames at `(q, q̇)` and fills `data.coriolis` (`C q̇`), `data.gravity` (`G`) and
 /// `data.bias` (`n`); returns `n`.
-pub fn bias<'a, T: Real>(model: &Model, data: &'a mut Data<T>, q: &[T], qdot: &[T]) -> &'a DVector<T> {
+pub fn bias<'a, T: Real>(
+    model: &Model,
+    data: &'a mut Data<T>,
+    q: &[T],
+    qdot: &[T],
+) -> &'a DVector<T> {
     model.chain.update_frames(&mut data.frames, q, Some(qdot));
     assemble_bias(model, data, q, qdot);
     &data.bias
@@ -31,7 +36,11 @@ pub(crate) fn assemble_gravity<T: Real>(model: &Model, data: &mut Data<T>) {
         let mass = model.point_mass[f];
         if mass != 0.0 {
             // U = −m gᵀ p, so ∂U/∂q = −m J_vᵀ g.
-            frame.add_wrench_transpose(&(g * T::from(-mass)), &Vector3::zeros(), data.gravity.as_mut_slice());
+            frame.add_wrench_transpose(
+                &(g * T::from(-mass)),
+                &Vector3::zeros(),
+                data.gravity.as_mut_slice(),
+            );
         }
     }
 }

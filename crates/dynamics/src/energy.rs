@@ -26,7 +26,11 @@ impl<T: Real> Energy<T> {
 pub fn energy<T: Real>(model: &Model, data: &mut Data<T>, q: &[T], qdot: &[T]) -> Energy<T> {
     model.chain.update_frames(&mut data.frames, q, None);
     assemble_mass_matrix(model, data);
-    Energy { kinetic: kinetic_from_mass(data, qdot), gravity: gravity_energy_from_frames(model, data), elastic: elastic_energy(model, q) }
+    Energy {
+        kinetic: kinetic_from_mass(data, qdot),
+        gravity: gravity_energy_from_frames(model, data),
+        elastic: elastic_energy(model, q),
+    }
 }
 
 /// `U_g(q)` alone.

@@ -27,7 +27,9 @@ pub enum DynamicsError {
         expected: usize,
     },
     /// `M(q)` is not positive definite (e.g. a `Pcc` segment at θ = 0, where φ has no inertia).
-    #[error("mass matrix is singular at pivot {index} (value {pivot:e}); a Pcc segment near θ = 0 has no inertia in φ")]
+    #[error(
+        "mass matrix is singular at pivot {index} (value {pivot:e}); a Pcc segment near θ = 0 has no inertia in φ"
+    )]
     SingularMass {
         /// Coordinate index of the failing pivot.
         index: usize,
@@ -53,7 +55,10 @@ pub fn forward_dynamics<'a, T: Real>(
     external: Option<&TipWrench<T>>,
 ) -> Result<&'a DVector<T>, DynamicsError> {
     if u.len() != model.inputs() {
-        return Err(DynamicsError::InputLength { got: u.len(), expected: model.inputs() });
+        return Err(DynamicsError::InputLength {
+            got: u.len(),
+            expected: model.inputs(),
+        });
     }
     model.chain.update_frames(&mut data.frames, q, Some(qdot));
     assemble_mass_matrix(model, data);
@@ -73,7 +78,10 @@ pub fn forward_dynamics<'a, T: Real>(
     }
     data.factor
         .factor(&data.mass_matrix)
-        .map_err(|e| DynamicsError::SingularMass { index: e.index, pivot: e.pivot })?;
+        .map_err(|e| DynamicsError::SingularMass {
+            index: e.index,
+            pivot: e.pivot,
+        })?;
     data.acceleration.copy_from(&data.force);
     data.factor.solve_in_place(&mut data.acceleration);
     if let Some(index) = data.acceleration.iter().position(|a| !a.re().is_finite()) {
@@ -83,7 +91,11 @@ pub fn forward_dynamics<'a, T: Real>(
 }
 
 /// Evaluates the frames at `q` and returns `A(q)` (n × m).
-pub fn actuation_matrix<'a, T: Real>(model: &Model, data: &'a mut Data<T>, q: &[T]) -> &'a DMatrix<T> {
+pub fn actuation_matrix<'a, T: Real>(
+    model: &Model,
+    data: &'a mut Data<T>,
+    q: &[T],
+) -> &'a DMatrix<T> {
     model.chain.update_frames(&mut data.frames, q, None);
     fill_actuation(model, data, q);
     &data.actuation

@@ -45,4 +45,7 @@ pub use energy::{Energy, elastic_energy, energy, gravity_energy};
 pub use forward_dynamics::{DynamicsError, TipWrench, actuation_matrix, forward_dynamics};
 pub use linalg::NotPositiveDefinite;
 pub use mass_matrix::mass_matrix;
-pub use model::{DEFAULT_QUADRATURE_POINTS, Data, Elasticity, MassModel, Model, ModelError, Payload, SegmentModel};
+pub use model::{
+    DEFAULT_QUADRATURE_POINTS, Data, Elasticity, MassModel, Model, ModelError, Payload,
+    SegmentModel,
+};

@@ -25,7 +25,9 @@ pub struct NotPositiveDefinite {
 
 impl<T: Real> Cholesky<T> {
     pub(crate) fn new(n: usize) -> Self {
-        Self { lower: DMatrix::from_element(n, n, T::from(0.0)) }
+        Self {
+            lower: DMatrix::from_element(n, n, T::from(0.0)),
+        }
     }
 
     /// Factorises the symmetric matrix `a` (only its lower triangle is read).
@@ -37,8 +39,13 @@ impl<T: Real> Cholesky<T> {
             for k in 0..j {
                 diag -= l[(j, k)] * l[(j, k)];
             }
-            if !(diag.re() > 0.0) || !diag.re().is_finite() {
-                return Err(NotPositiveDefinite { index: j, pivot: diag.re() });
+            // Also rejects NaN: a NaN pivot is neither finite nor positive.
+            let pivot = diag.re();
+            if !pivot.is_finite() || pivot <= 0.0 {
+                return Err(NotPositiveDefinite {
+                    index: j,
+                    pivot: diag.re(),
+                });
             }
             let ljj = diag.sqrt();
             l[(j, j)] = ljj;

@@ -14,7 +14,12 @@ pub fn mass_matrix<'a, T: Real>(model: &Model, data: &'a mut Data<T>, q: &[T]) -
 
 /// Assembles `M` from the frames already in `data`.
 pub(crate) fn assemble_mass_matrix<T: Real>(model: &Model, data: &mut Data<T>) {
-    let Data { frames, mass_matrix, body_columns, .. } = data;
+    let Data {
+        frames,
+        mass_matrix,
+        body_columns,
+        ..
+    } = data;
     mass_matrix.fill(T::from(0.0));
     for (f, frame) in frames.frames().iter().enumerate() {
         let mass = model.point_mass[f];
@@ -22,7 +27,12 @@ pub(crate) fn assemble_mass_matrix<T: Real>(model: &Model, data: &mut Data<T>) {
         if mass == 0.0 && inertia == nalgebra::Vector3::zeros() {
             continue;
         }
-        let (m, ixx, iyy, izz) = (T::from(mass), T::from(inertia.x), T::from(inertia.y), T::from(inertia.z));
+        let (m, ixx, iyy, izz) = (
+            T::from(mass),
+            T::from(inertia.x),
+            T::from(inertia.y),
+            T::from(inertia.z),
+        );
         let rt = frame.pose.rotation.transpose();
         let active = frame.active;
         for a in 0..active {
@@ -32,7 +42,10 @@ pub(crate) fn assemble_mass_matrix<T: Real>(model: &Model, data: &mut Data<T>) {
             let (va, wa) = (&frame.jacobian_linear[a], &body_columns[a]);
             for b in 0..=a {
                 let wb = &body_columns[b];
-                let entry = m * va.dot(&frame.jacobian_linear[b]) + ixx * wa.x * wb.x + iyy * wa.y * wb.y + izz * wa.z * wb.z;
+                let entry = m * va.dot(&frame.jacobian_linear[b])
+                    + ixx * wa.x * wb.x
+                    + iyy * wa.y * wb.y
+                    + izz * wa.z * wb.z;
                 mass_matrix[(a, b)] += entry;
             }
         }

@@ -136,20 +136,35 @@ impl Model {
         if !gravity.iter().all(|g| g.is_finite()) {
             return Err(ModelError::Gravity);
         }
-        let rule = UnitQuadrature::new(NonZeroUsize::new(quadrature_points).ok_or(ModelError::Quadrature)?);
+        let rule = UnitQuadrature::new(
+            NonZeroUsize::new(quadrature_points).ok_or(ModelError::Quadrature)?,
+        );
         for (i, seg) in segments.iter().enumerate() {
             validate_segment(i, seg)?;
         }
         let chain = Chain::new(segments.iter().map(|s| s.segment.clone()).collect());
         for (index, p) in payloads.iter().enumerate() {
             if !(p.mass.is_finite() && p.mass >= 0.0) {
-                return Err(ModelError::Payload { index, problem: format!("mass must be finite and >= 0 (got {})", p.mass) });
+                return Err(ModelError::Payload {
+                    index,
+                    problem: format!("mass must be finite and >= 0 (got {})", p.mass),
+                });
             }
             if p.segment >= segments.len() {
-                return Err(ModelError::Payload { index, problem: format!("segment {} does not exist ({} segments)", p.segment, segments.len()) });
+                return Err(ModelError::Payload {
+                    index,
+                    problem: format!(
+                        "segment {} does not exist ({} segments)",
+                        p.segment,
+                        segments.len()
+                    ),
+                });
             }
             if !(0.0..=1.0).contains(&p.s) {
-                return Err(ModelError::Payload { index, problem: format!("s must be in [0, 1] (got {})", p.s) });
+                return Err(ModelError::Payload {
+                    index,
+                    problem: format!("s must be in [0, 1] (got {})", p.s),
+                });
             }
         }
         if let Some(act) = &actuation {
@@ -176,17 +191,31 @@ impl Model {
             }
         }
         for p in &payloads {
-            points.push(FramePoint { segment: p.segment, s: p.s });
+            points.push(FramePoint {
+                segment: p.segment,
+                s: p.s,
+            });
             point_mass.push(p.mass);
             point_inertia.push(Vector3::zeros());
         }
-        let massless = |points: &mut Vec<FramePoint>, mass: &mut Vec<f64>, inertia: &mut Vec<Vector3<f64>>, at: FramePoint| {
+        let massless = |points: &mut Vec<FramePoint>,
+                        mass: &mut Vec<f64>,
+                        inertia: &mut Vec<Vector3<f64>>,
+                        at: FramePoint| {
             points.push(at);
             mass.push(0.0);
             inertia.push(Vector3::zeros());
             points.len() - 1
         };
-        let tip_frame = massless(&mut points, &mut point_mass, &mut point_inertia, FramePoint { segment: segments.len() - 1, s: 1.0 });
+        let tip_frame = massless(
+            &mut points,
+            &mut point_mass,
+            &mut point_inertia,
+            FramePoint {
+                segment: segments.len() - 1,
+                s: 1.0,
+            },
+        );
         let actuation_frame = actuation
             .as_ref()
             .and_then(Actuation::frame_point)
@@ -262,7 +291,13 @@ impl Model {
 
     /// The same robot with other payloads (e.g. a true plant carrying an unmodelled load).
     pub fn with_payloads(&self, payloads: Vec<Payload>) -> Result<Self, ModelError> {
-        Model::new(self.segments.clone(), payloads, self.gravity, self.actuation.clone(), self.quadrature_points)
+        Model::new(
+            self.segments.clone(),
+            payloads,
+            self.gravity,
+            self.actuation.clone(),
+            self.quadrature_points,
+        )
     }
 }
 
@@ -272,7 +307,16 @@ fn validate_segment(i: usize, seg: &SegmentModel) -> Result<(), ModelError> {
         if ok {
             Ok(())
         } else {
-            Err(ModelError::Parameter { segment: i, what, rule: if positive { "finite and > 0" } else { "finite and >= 0" }, value })
+            Err(ModelError::Parameter {
+                segment: i,
+                what,
+                rule: if positive {
+                    "finite and > 0"
+                } else {
+                    "finite and >= 0"
+                },
+                value,
+            })
         }
     };
     check("length", seg.segment.length(), true)?;

@@ -2,7 +2,10 @@
 #![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
 
 use actuation::{Actuation, Tendons};
-use dynamics::{Data, Elasticity, MassModel, Model, SegmentModel, TipWrench, bias, forward_dynamics, mass_matrix};
+use dynamics::{
+    Data, Elasticity, MassModel, Model, SegmentModel, TipWrench, bias, forward_dynamics,
+    mass_matrix,
+};
 use kinematics::{Parametrization, Segment};
 use nalgebra::Vector3;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -31,26 +34,52 @@ fn forward_dynamics_loop_does_not_allocate() {
         mass_model: MassModel::Distributed,
         mass: 0.3,
         inertia: Vector3::new(1e-3, 1e-3, 1e-4),
-        elasticity: Elasticity { kappa: 10.0, kappa_phi: 10.0, kappa_dl: 1000.0, d: 5.0, d_phi: 5.0, d_dl: 10.0 },
+        elasticity: Elasticity {
+            kappa: 10.0,
+            kappa_phi: 10.0,
+            kappa_dl: 1000.0,
+            d: 5.0,
+            d_phi: 5.0,
+            d_dl: 10.0,
+        },
     };
-    let segments = vec![seg(Parametrization::Pcc), seg(Parametrization::Poly { order: 2 }), seg(Parametrization::DeltaPcc { d_delta: 1.0 })];
-    let model = Model::new(segments, vec![], Vector3::new(0.0, 0.0, -9.81), Some(Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 2))), 8)
-        .expect("valid");
+    let segments = vec![
+        seg(Parametrization::Pcc),
+        seg(Parametrization::Poly { order: 2 }),
+        seg(Parametrization::DeltaPcc { d_delta: 1.0 }),
+    ];
+    let model = Model::new(
+        segments,
+        vec![],
+        Vector3::new(0.0, 0.0, -9.81),
+        Some(Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 2))),
+        8,
+    )
+    .expect("valid");
     let mut data = Data::<f64>::new(&model);
     let n = model.dof();
     let mut q: Vec<f64> = (0..n).map(|k| 0.1 + 0.05 * k as f64).collect();
     let qdot: Vec<f64> = (0..n).map(|k| 0.2 - 0.03 * k as f64).collect();
     let u = [1.0, 2.0, 0.5, 1.5];
-    let hit = TipWrench { force: Vector3::new(0.1, 0.0, 0.0), moment: Vector3::zeros() };
+    let hit = TipWrench {
+        force: Vector3::new(0.1, 0.0, 0.0),
+        moment: Vector3::zeros(),
+    };
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     let mut checksum = 0.0;
     for step in 0..100 {
         q[1] += 1e-3 * step as f64;
         checksum += mass_matrix(&model, &mut data, &q)[(0, 0)];
         checksum += bias(&model, &mut data, &q, &qdot)[0];
-        checksum += forward_dynamics(&model, &mut data, &q, &qdot, &u, Some(&hit)).expect("regular")[0];
+        checksum +=
+            forward_dynamics(&model, &mut data, &q, &qdot, &u, Some(&hit)).expect("regular")[0];
     }
     let after = ALLOCATIONS.load(Ordering::Relaxed);
     assert!(checksum.is_finite());
-    assert_eq!(after - before, 0, "the dynamics loop allocated {} times", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "the dynamics loop allocated {} times",
+        after - before
+    );
 }

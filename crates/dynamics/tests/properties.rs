@@ -2,8 +2,9 @@
 
 use actuation::{Actuation, Tendons};
 use dynamics::{
-    Data, Elasticity, MassModel, Model, Payload, SegmentModel, actuation_matrix, bias, coriolis_matrix, energy, forward_dynamics,
-    gravity_energy, gravity_force, mass_matrix, mass_matrix_rate,
+    Data, Elasticity, MassModel, Model, Payload, SegmentModel, actuation_matrix, bias,
+    coriolis_matrix, energy, forward_dynamics, gravity_energy, gravity_force, mass_matrix,
+    mass_matrix_rate,
 };
 use kinematics::{FramePoint, Parametrization, Segment};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -38,13 +39,34 @@ fn segment() -> impl Strategy<Value = SegmentModel> {
     )
         // One rigid tip body cannot give inertia to every mode of a Poly segment of order ≥ 2
         // (M is then singular, as physics says), so tip masses go on 3-coordinate segments.
-        .prop_map(|(p, mass_model, length, mass, (ixx, iyy, izz), (kappa, kappa_phi, kappa_dl), (d, d_phi, d_dl))| SegmentModel {
-            segment: Segment::new(p, length),
-            mass_model: if p.dof() > 3 { MassModel::Distributed } else { mass_model },
-            mass,
-            inertia: Vector3::new(ixx, iyy, izz),
-            elasticity: Elasticity { kappa, kappa_phi, kappa_dl, d, d_phi, d_dl },
-        })
+        .prop_map(
+            |(
+                p,
+                mass_model,
+                length,
+                mass,
+                (ixx, iyy, izz),
+                (kappa, kappa_phi, kappa_dl),
+                (d, d_phi, d_dl),
+            )| SegmentModel {
+                segment: Segment::new(p, length),
+                mass_model: if p.dof() > 3 {
+                    MassModel::Distributed
+                } else {
+                    mass_model
+                },
+                mass,
+                inertia: Vector3::new(ixx, iyy, izz),
+                elasticity: Elasticity {
+                    kappa,
+                    kappa_phi,
+                    kappa_dl,
+                    d,
+                    d_phi,
+                    d_dl,
+                },
+            },
+        )
 }
 
 /// A coordinate value away from the Pcc singularity: bends have |θ| ≥ 0.2 rad.
@@ -54,7 +76,9 @@ fn coordinate(p: Parametrization, k: usize, n: usize) -> BoxedStrategy<f64> {
         _ if last => (-0.02..0.02f64).boxed(),
         Parametrization::Pcc | Parametrization::Poly { .. } if k == 0 => (-3.0..3.0f64).boxed(),
         Parametrization::Pcc => prop_oneof![(-2.0..-0.2f64), (0.2..2.0f64)].boxed(),
-        Parametrization::Poly { .. } if k == 1 => prop_oneof![(-2.0..-0.2f64), (0.2..2.0f64)].boxed(),
+        Parametrization::Poly { .. } if k == 1 => {
+            prop_oneof![(-2.0..-0.2f64), (0.2..2.0f64)].boxed()
+        }
         Parametrization::Poly { .. } => (-0.5..0.5f64).boxed(),
         Parametrization::DeltaPcc { .. } => (-1.5..1.5f64).boxed(),
     }
@@ -70,12 +94,27 @@ fn case() -> impl Strategy<Value = Case> {
         .prop_flat_map(|(segments, (gx, gy, gz), payload, tendons)| {
             let nseg = segments.len();
             let actuation = if tendons {
-                Some(Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, nseg - 1)))
+                Some(Actuation::TipTendons(Tendons::evenly_spaced(
+                    4,
+                    0.02,
+                    nseg - 1,
+                )))
             } else {
                 None
             };
-            let payloads = vec![Payload { mass: payload, segment: nseg - 1, s: 1.0 }];
-            let model = Model::new(segments.clone(), payloads, Vector3::new(gx, gy, gz), actuation, 8).expect("valid random robot");
+            let payloads = vec![Payload {
+                mass: payload,
+                segment: nseg - 1,
+                s: 1.0,
+            }];
+            let model = Model::new(
+                segments.clone(),
+                payloads,
+                Vector3::new(gx, gy, gz),
+                actuation,
+                8,
+            )
+            .expect("valid random robot");
             let q: Vec<BoxedStrategy<f64>> = segments
                 .iter()
                 .flat_map(|s| {
@@ -86,7 +125,12 @@ fn case() -> impl Strategy<Value = Case> {
                 .collect();
             let n = model.dof();
             let m = model.inputs();
-            (Just(model), q, prop::collection::vec(-2.0..2.0f64, n), prop::collection::vec(0.0..5.0f64, m))
+            (
+                Just(model),
+                q,
+                prop::collection::vec(-2.0..2.0f64, n),
+                prop::collection::vec(0.0..5.0f64, m),
+            )
         })
         .prop_map(|(model, q, qdot, u)| Case { model, q, qdot, u })
 }
@@ -227,7 +271,14 @@ fn delta_pcc_is_pcc_through_the_coordinate_map() {
             mass_model: MassModel::Distributed,
             mass: 1.0,
             inertia: Vector3::new(3e-4, 2e-4, 1e-5),
-            elasticity: Elasticity { kappa: 10.0, kappa_phi: 0.0, kappa_dl: 2000.0, d: 5.0, d_phi: 0.0, d_dl: 20.0 },
+            elasticity: Elasticity {
+                kappa: 10.0,
+                kappa_phi: 0.0,
+                kappa_dl: 2000.0,
+                d: 5.0,
+                d_phi: 0.0,
+                d_dl: 20.0,
+            },
         };
         Model::new(vec![seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
     };
@@ -237,13 +288,25 @@ fn delta_pcc_is_pcc_through_the_coordinate_map() {
     for &(phi, theta, dl) in &[(0.3, 0.9, 0.001), (-2.0, 0.2, -0.003), (2.8, 1.4, 0.0)] {
         let qp = [phi, theta, dl];
         let qd = [theta * d * f64::cos(phi), theta * d * f64::sin(phi), dl];
-        let f = DMatrix::from_row_slice(3, 3, &[
-            -theta * d * f64::sin(phi), d * f64::cos(phi), 0.0,
-            theta * d * f64::cos(phi), d * f64::sin(phi), 0.0,
-            0.0, 0.0, 1.0,
-        ]);
+        let f = DMatrix::from_row_slice(
+            3,
+            3,
+            &[
+                -theta * d * f64::sin(phi),
+                d * f64::cos(phi),
+                0.0,
+                theta * d * f64::cos(phi),
+                d * f64::sin(phi),
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+            ],
+        );
         let (a, b) = (pcc.chain().tip_pose(&qp), delta.chain().tip_pose(&qd));
-        assert!((a.position - b.position).norm() < 1e-15 && (a.rotation - b.rotation).norm() < 1e-15);
+        assert!(
+            (a.position - b.position).norm() < 1e-15 && (a.rotation - b.rotation).norm() < 1e-15
+        );
         let mp = mass_matrix(&pcc, &mut Data::new(&pcc), &qp).clone();
         let md = mass_matrix(&delta, &mut Data::new(&delta), &qd).clone();
         assert!(rel(&mp, &(f.transpose() * md * &f)) < 1e-13);
@@ -263,17 +326,40 @@ fn pcc_closed_form_and_poly0_quadrature_give_the_same_dynamics() {
             mass_model: MassModel::Distributed,
             mass: 0.25,
             inertia: Vector3::new(5e-3, 5e-3, 0.0),
-            elasticity: Elasticity { kappa: 10.0, kappa_phi: 10.0, kappa_dl: 1000.0, d: 5.0, d_phi: 5.0, d_dl: 10.0 },
+            elasticity: Elasticity {
+                kappa: 10.0,
+                kappa_phi: 10.0,
+                kappa_dl: 1000.0,
+                d: 5.0,
+                d_phi: 5.0,
+                d_dl: 10.0,
+            },
         };
-        Model::new(vec![seg.clone(), seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
+        Model::new(
+            vec![seg.clone(), seg],
+            vec![],
+            Vector3::new(0.0, 0.0, -9.81),
+            None,
+            8,
+        )
+        .expect("valid")
     };
-    let (a, b) = (build(Parametrization::Pcc), build(Parametrization::Poly { order: 0 }));
+    let (a, b) = (
+        build(Parametrization::Pcc),
+        build(Parametrization::Poly { order: 0 }),
+    );
     let q = [0.7, 1.9, 0.004, -1.2, 0.6, -0.01];
     let qd = [0.3, -0.8, 0.1, 1.1, 0.4, -0.2];
     let (mut da, mut db) = (Data::new(&a), Data::new(&b));
-    let (na, nb) = (bias(&a, &mut da, &q, &qd).clone(), bias(&b, &mut db, &q, &qd).clone());
+    let (na, nb) = (
+        bias(&a, &mut da, &q, &qd).clone(),
+        bias(&b, &mut db, &q, &qd).clone(),
+    );
     assert!((&na - &nb).amax() / na.amax() < 1e-13);
-    let (ma, mb) = (mass_matrix(&a, &mut da, &q).clone(), mass_matrix(&b, &mut db, &q).clone());
+    let (ma, mb) = (
+        mass_matrix(&a, &mut da, &q).clone(),
+        mass_matrix(&b, &mut db, &q).clone(),
+    );
     assert!(rel(&ma, &mb) < 1e-13);
 }
 
@@ -287,22 +373,42 @@ fn pcc_singularity_is_reported_and_delta_pcc_is_regular_through_it() {
             mass_model: MassModel::Distributed,
             mass: 1.0,
             inertia: Vector3::new(3e-4, 3e-4, 0.0),
-            elasticity: Elasticity { kappa: 10.0, kappa_phi: 10.0, kappa_dl: 2000.0, d: 5.0, d_phi: 5.0, d_dl: 20.0 },
+            elasticity: Elasticity {
+                kappa: 10.0,
+                kappa_phi: 10.0,
+                kappa_dl: 2000.0,
+                d: 5.0,
+                d_phi: 5.0,
+                d_dl: 20.0,
+            },
         };
         Model::new(vec![seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
     };
     let pcc = build(Parametrization::Pcc);
-    let err = forward_dynamics(&pcc, &mut Data::new(&pcc), &[0.0; 3], &[0.0; 3], &[], None).expect_err("singular");
+    let err = forward_dynamics(&pcc, &mut Data::new(&pcc), &[0.0; 3], &[0.0; 3], &[], None)
+        .expect_err("singular");
     assert!(matches!(err, dynamics::DynamicsError::SingularMass { .. }));
     let delta = build(Parametrization::DeltaPcc { d_delta: 1.0 });
     let mut data = Data::<f64>::new(&delta);
     for q in [[0.0, 0.0, 0.0], [1e-9, -1e-9, 0.0], [1e-4, 0.0, 0.0]] {
-        let a = forward_dynamics(&delta, &mut data, &q, &[0.1, -0.2, 0.0], &[], None).expect("regular");
+        let a =
+            forward_dynamics(&delta, &mut data, &q, &[0.1, -0.2, 0.0], &[], None).expect("regular");
         assert!(a.iter().all(|x| x.is_finite()));
     }
     // And smooth: a 1e-7 step off straight changes q̈ (≈ 10³ here, stiff damping) by a relative
     // amount of the order of the step times the Lipschitz constant, not by a jump.
-    let a0 = forward_dynamics(&delta, &mut data, &[0.0; 3], &[0.1, -0.2, 0.0], &[], None).expect("regular").clone();
-    let a1 = forward_dynamics(&delta, &mut data, &[1e-7, 0.0, 0.0], &[0.1, -0.2, 0.0], &[], None).expect("regular").clone();
+    let a0 = forward_dynamics(&delta, &mut data, &[0.0; 3], &[0.1, -0.2, 0.0], &[], None)
+        .expect("regular")
+        .clone();
+    let a1 = forward_dynamics(
+        &delta,
+        &mut data,
+        &[1e-7, 0.0, 0.0],
+        &[0.1, -0.2, 0.0],
+        &[],
+        None,
+    )
+    .expect("regular")
+    .clone();
     assert!((&a0 - &a1).amax() < 1e-5 * a0.amax(), "{a0} {a1}");
 }

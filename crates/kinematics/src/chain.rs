@@ -4,8 +4,8 @@
 use crate::pose::Pose;
 use crate::scalar::{Real, vee_of_skew_part};
 use crate::segment::Segment;
-use nalgebra::{DMatrix, Matrix3, Vector3};
 use nalgebra::{Const, U1};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 use num_dual::{Derivative, Dual, Dual2, DualVec};
 use std::ops::Range;
 
@@ -27,7 +27,11 @@ impl Chain {
             offsets.push(dof);
             dof += seg.dof();
         }
-        Self { segments, offsets, dof }
+        Self {
+            segments,
+            offsets,
+            dof,
+        }
     }
 
     /// Total number of configuration coordinates `n`.
@@ -51,7 +55,13 @@ impl Chain {
     /// # Panics
     /// If `q.len() != self.dof()` or `segment` is out of range.
     pub fn pose<T: Real>(&self, q: &[T], segment: usize, s: f64) -> Pose<T> {
-        assert_eq!(q.len(), self.dof, "q has {} entries, the chain has {} coordinates", q.len(), self.dof);
+        assert_eq!(
+            q.len(),
+            self.dof,
+            "q has {} entries, the chain has {} coordinates",
+            q.len(),
+            self.dof
+        );
         let mut frame = Pose::identity();
         for i in 0..segment {
             frame = frame.compose(&self.segments[i].local_pose(&q[self.coordinates(i)], 1.0));
@@ -95,7 +105,10 @@ impl Chain {
         for (i, seg) in self.segments.iter().enumerate() {
             let qi = &q[self.coordinates(i)];
             for k in 1..=per {
-                points.push(base.compose(&seg.local_pose(qi, k as f64 / per as f64)).position);
+                points.push(
+                    base.compose(&seg.local_pose(qi, k as f64 / per as f64))
+                        .position,
+                );
             }
             base = base.compose(&seg.local_pose(qi, 1.0));
         }
@@ -113,12 +126,35 @@ impl Chain {
     /// # Panics
     /// If `q` (or `qdot`) does not have `dof()` entries, or `data` was made for another chain.
     pub fn update_frames<T: Real>(&self, data: &mut FramesData<T>, q: &[T], qdot: Option<&[T]>) {
-        assert_eq!(q.len(), self.dof, "q has {} entries, the chain has {} coordinates", q.len(), self.dof);
+        assert_eq!(
+            q.len(),
+            self.dof,
+            "q has {} entries, the chain has {} coordinates",
+            q.len(),
+            self.dof
+        );
         if let Some(v) = qdot {
-            assert_eq!(v.len(), self.dof, "q̇ has {} entries, the chain has {} coordinates", v.len(), self.dof);
+            assert_eq!(
+                v.len(),
+                self.dof,
+                "q̇ has {} entries, the chain has {} coordinates",
+                v.len(),
+                self.dof
+            );
         }
-        assert_eq!(data.tips.len(), self.segments.len(), "frames data made for another chain");
-        let FramesData { frames, tips, by_segment, points, scratch, base } = data;
+        assert_eq!(
+            data.tips.len(),
+            self.segments.len(),
+            "frames data made for another chain"
+        );
+        let FramesData {
+            frames,
+            tips,
+            by_segment,
+            points,
+            scratch,
+            base,
+        } = data;
         for (i, seg) in self.segments.iter().enumerate() {
             let range = self.coordinates(i);
             let qi = &q[range.clone()];
@@ -194,7 +230,8 @@ impl<T: Real> FrameState<T> {
     fn copy_from(&mut self, other: &Self) {
         self.pose = other.pose;
         self.jacobian_linear.copy_from_slice(&other.jacobian_linear);
-        self.jacobian_angular.copy_from_slice(&other.jacobian_angular);
+        self.jacobian_angular
+            .copy_from_slice(&other.jacobian_angular);
         self.active = other.active;
         self.linear_velocity = other.linear_velocity;
         self.angular_velocity = other.angular_velocity;
@@ -231,7 +268,11 @@ impl<T: Real> FramesData<T> {
         let nseg = chain.segments.len();
         let mut by_segment = vec![Vec::new(); nseg];
         for (f, p) in points.iter().enumerate() {
-            assert!(p.segment < nseg, "frame point on segment {} of a {nseg}-segment chain", p.segment);
+            assert!(
+                p.segment < nseg,
+                "frame point on segment {} of a {nseg}-segment chain",
+                p.segment
+            );
             by_segment[p.segment].push(f);
         }
         let max_local = chain.segments.iter().map(Segment::dof).max().unwrap_or(0);
@@ -343,17 +384,19 @@ impl<T: Real> LocalScratch<T> {
                 self.position = pose.position.map(|x| x.re);
             }
             self.dp[k] = pose.position.map(|x| x.eps);
-            self.domega[k] = vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * self.rotation.transpose()));
+            self.domega[k] =
+                vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * self.rotation.transpose()));
         }
     }
 
     fn jacobian_in_one_pass<const N: usize>(&mut self, seg: &Segment, q: &[T], s: f64) {
-        let seeded: [DualVec<T, Const<N>>; N] =
-            std::array::from_fn(|j| DualVec::new(q[j], Derivative::derivative_generic(Const::<N>, U1, j)));
+        let seeded: [DualVec<T, Const<N>>; N] = std::array::from_fn(|j| {
+            DualVec::new(q[j], Derivative::derivative_generic(Const::<N>, U1, j))
+        });
         let pose = seg.local_pose(&seeded, s);
         self.rotation = pose.rotation.map(|x| x.re);
         self.position = pose.position.map(|x| x.re);
-        let grad = |x: &DualVec<T, Const<N>>| x.eps.clone().unwrap_generic(Const::<N>, U1);
+        let grad = |x: &DualVec<T, Const<N>>| x.eps.unwrap_generic(Const::<N>, U1);
         let dp: [_; 3] = std::array::from_fn(|r| grad(&pose.position[r]));
         let dr: [_; 9] = std::array::from_fn(|i| grad(&pose.rotation[i]));
         let rt = self.rotation.transpose();
@@ -368,7 +411,10 @@ impl<T: Real> LocalScratch<T> {
     fn compose(&self, base: &FrameState<T>, offset: usize, out: &mut FrameState<T>) {
         let rb = base.pose.rotation;
         let r = rb * self.position;
-        out.pose = Pose { rotation: rb * self.rotation, position: base.pose.position + r };
+        out.pose = Pose {
+            rotation: rb * self.rotation,
+            position: base.pose.position + r,
+        };
         for c in 0..base.active {
             out.jacobian_linear[c] = base.jacobian_linear[c] + base.jacobian_angular[c].cross(&r);
             out.jacobian_angular[c] = base.jacobian_angular[c];
@@ -390,10 +436,16 @@ impl<T: Real> LocalScratch<T> {
                 + wb.cross(&wb.cross(&r))
                 + wb.cross(&rel_v) * two
                 + rb * self.acceleration;
-            out.angular_bias = base.angular_bias + wb.cross(&rel_w) + rb * self.angular_acceleration;
+            out.angular_bias =
+                base.angular_bias + wb.cross(&rel_w) + rb * self.angular_acceleration;
         } else {
             let z = Vector3::zeros();
-            (out.linear_velocity, out.angular_velocity, out.linear_bias, out.angular_bias) = (z, z, z, z);
+            (
+                out.linear_velocity,
+                out.angular_velocity,
+                out.linear_bias,
+                out.angular_bias,
+            ) = (z, z, z, z);
         }
     }
 }

@@ -34,7 +34,13 @@ impl OutputMap {
     /// # Panics
     /// If `q` does not have `chain.dof()` entries, or a `Linear` map has another column count.
     pub fn evaluate<T: Real>(&self, chain: &Chain, q: &[T]) -> DVector<T> {
-        assert_eq!(q.len(), chain.dof(), "q has {} entries, the chain has {} coordinates", q.len(), chain.dof());
+        assert_eq!(
+            q.len(),
+            chain.dof(),
+            "q has {} entries, the chain has {} coordinates",
+            q.len(),
+            chain.dof()
+        );
         match self {
             OutputMap::Sum => {
                 let mut y = DVector::from_element(3, T::from(0.0));
@@ -51,7 +57,13 @@ impl OutputMap {
             }
             OutputMap::Identity => DVector::from_column_slice(q),
             OutputMap::Linear(c) => {
-                assert_eq!(c.ncols(), q.len(), "output matrix has {} columns for {} coordinates", c.ncols(), q.len());
+                assert_eq!(
+                    c.ncols(),
+                    q.len(),
+                    "output matrix has {} columns for {} coordinates",
+                    c.ncols(),
+                    q.len()
+                );
                 DVector::from_fn(c.nrows(), |r, _| {
                     (0..q.len()).fold(T::from(0.0), |acc, k| acc + q[k] * T::from(c[(r, k)]))
                 })
@@ -82,7 +94,11 @@ impl OutputMap {
     /// `∂̇_q h(q, q̇) q̇ = ∂²h[q̇, q̇]`, the part of `ÿ` that does not depend on `q̈`
     /// (zero for linear maps), by one second-order dual pass along `q̇`.
     pub fn velocity_product<T: Real>(&self, chain: &Chain, q: &[T], qdot: &[T]) -> DVector<T> {
-        let seeded: Vec<Dual2<T>> = q.iter().zip(qdot).map(|(&x, &v)| Dual2::new(x, v, T::from(0.0))).collect();
+        let seeded: Vec<Dual2<T>> = q
+            .iter()
+            .zip(qdot)
+            .map(|(&x, &v)| Dual2::new(x, v, T::from(0.0)))
+            .collect();
         self.evaluate(chain, &seeded).map(|y| y.v2)
     }
 }

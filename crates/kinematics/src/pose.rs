@@ -15,7 +15,10 @@ pub struct Pose<T: Real> {
 impl<T: Real> Pose<T> {
     /// The parent frame itself.
     pub fn identity() -> Self {
-        Self { rotation: Matrix3::identity(), position: Vector3::zeros() }
+        Self {
+            rotation: Matrix3::identity(),
+            position: Vector3::zeros(),
+        }
     }
 
     /// `self ∘ child`: the child's pose expressed in this pose's parent frame.

@@ -53,7 +53,12 @@ mod tests {
         let sum: f64 = rule.weights().iter().sum();
         assert!((sum - 1.0).abs() < 1e-15);
         // ∫₀¹ s⁹ ds = 1/10, degree 9 = 2·5 − 1.
-        let integral: f64 = rule.nodes().iter().zip(rule.weights()).map(|(s, w)| w * s.powi(9)).sum();
+        let integral: f64 = rule
+            .nodes()
+            .iter()
+            .zip(rule.weights())
+            .map(|(s, w)| w * s.powi(9))
+            .sum();
         assert!((integral - 0.1).abs() < 1e-15);
         assert!(rule.nodes().windows(2).all(|p| p[0] < p[1]));
     }

@@ -23,8 +23,10 @@ pub fn sinc_of_squared<T: Real>(u: T) -> T {
     if u.re() < SERIES_BELOW {
         // 1 − u/3! + u²/5! − u³/7! + u⁴/9!
         let one = T::from(1.0);
-        one - u * (T::from(1.0 / 6.0)
-            - u * (T::from(1.0 / 120.0) - u * (T::from(1.0 / 5040.0) - u * T::from(1.0 / 362_880.0))))
+        one - u
+            * (T::from(1.0 / 6.0)
+                - u * (T::from(1.0 / 120.0)
+                    - u * (T::from(1.0 / 5040.0) - u * T::from(1.0 / 362_880.0))))
     } else {
         let x = u.sqrt();
         x.sin() / x
@@ -61,7 +63,17 @@ pub fn rotation_about_planar_axis<T: Real>(wx: T, wy: T) -> nalgebra::Matrix3<T>
     let (a, b) = sinc_and_versine_of_squared(u);
     let one = T::from(1.0);
     let (awx, awy, bxy) = (a * wx, a * wy, b * wx * wy);
-    Matrix3::new(one - b * wy * wy, bxy, awy, bxy, one - b * wx * wx, -awx, -awy, awx, one - b * u)
+    Matrix3::new(
+        one - b * wy * wy,
+        bxy,
+        awy,
+        bxy,
+        one - b * wx * wx,
+        -awx,
+        -awy,
+        awx,
+        one - b * u,
+    )
 }
 
 /// Rotation matrix of the rotation vector `w` (axis × angle), by Rodrigues' formula with the
@@ -112,7 +124,10 @@ mod tests {
         let above = SERIES_BELOW * (1.0 + 1e-12);
         let (sb, sa) = (sinc_of_squared(below), sinc_of_squared(above));
         assert!((sb - sa).abs() < 1e-15, "{sb} {sa}");
-        let (vb, va) = (versine_ratio_of_squared(below), versine_ratio_of_squared(above));
+        let (vb, va) = (
+            versine_ratio_of_squared(below),
+            versine_ratio_of_squared(above),
+        );
         assert!((vb - va).abs() < 1e-15);
     }
 
@@ -137,13 +152,20 @@ mod tests {
         }
         for u in [1e-6f64, 2e-3, 0.7, 9.0] {
             let (s, v) = sinc_and_versine_of_squared(u);
-            assert!((s - sinc_of_squared(u)).abs() < 1e-16 && (v - versine_ratio_of_squared(u)).abs() < 1e-16);
+            assert!(
+                (s - sinc_of_squared(u)).abs() < 1e-16
+                    && (v - versine_ratio_of_squared(u)).abs() < 1e-16
+            );
         }
     }
 
     #[test]
     fn rodrigues_is_a_rotation() {
-        for w in [Vector3::<f64>::new(0.3, -1.2, 0.4), Vector3::new(1e-9, 0.0, 0.0), Vector3::zeros()] {
+        for w in [
+            Vector3::<f64>::new(0.3, -1.2, 0.4),
+            Vector3::new(1e-9, 0.0, 0.0),
+            Vector3::zeros(),
+        ] {
             let r = rotation_from_vector(&w);
             assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
             assert!((r.determinant() - 1.0).abs() < 1e-14);

@@ -48,7 +48,11 @@ impl Segment {
     /// A segment of rest length `length` (m, > 0).
     pub fn new(parametrization: Parametrization, length: f64) -> Self {
         let points = NonZeroUsize::new(DEFAULT_TANGENT_QUADRATURE_POINTS).expect("constant > 0");
-        Self { parametrization, length, tangent_rule: UnitQuadrature::new(points) }
+        Self {
+            parametrization,
+            length,
+            tangent_rule: UnitQuadrature::new(points),
+        }
     }
 
     /// The parametrisation.
@@ -73,7 +77,9 @@ impl Segment {
         let (sin_b, cos_b) = beta.sin_cos();
         match self.parametrization {
             Parametrization::Pcc => q[1] * (q[0] - T::from(beta)).cos(),
-            Parametrization::Poly { order } => poly_alpha(&q[1..order + 2], 1.0) * (q[0] - T::from(beta)).cos(),
+            Parametrization::Poly { order } => {
+                poly_alpha(&q[1..order + 2], 1.0) * (q[0] - T::from(beta)).cos()
+            }
             Parametrization::DeltaPcc { d_delta } => {
                 (q[0] * T::from(cos_b) + q[1] * T::from(sin_b)) * T::from(1.0 / d_delta)
             }
@@ -96,7 +102,10 @@ impl Segment {
                 // (1 − cos θs)/θ = θ s² (1 − cos θs)/(θs)²; sin θs/θ = s sinc(θs).
                 let lateral = arc * theta * T::from(s * s) * versine;
                 let position = Vector3::new(cos_phi * lateral, sin_phi * lateral, arc * sr * sinc);
-                Pose { rotation: rotation_about_planar_axis(wx, wy), position }
+                Pose {
+                    rotation: rotation_about_planar_axis(wx, wy),
+                    position,
+                }
             }
             Parametrization::DeltaPcc { d_delta } => {
                 let inv_d = T::from(1.0 / d_delta);
@@ -106,7 +115,10 @@ impl Segment {
                 let arc = T::from(self.length) + elongation;
                 let lateral = arc * T::from(s * s) * versine;
                 let position = Vector3::new(dx * lateral, dy * lateral, arc * sr * sinc);
-                Pose { rotation: rotation_about_planar_axis(wx, wy), position }
+                Pose {
+                    rotation: rotation_about_planar_axis(wx, wy),
+                    position,
+                }
             }
             Parametrization::Poly { order } => {
                 let phi = q[0];
@@ -117,15 +129,26 @@ impl Segment {
                 // p(s) = (L + δL) ∫₀ˢ [cos φ sin α, sin φ sin α, cos α] dσ, Gauss–Legendre on [0, s].
                 let mut planar = T::from(0.0);
                 let mut axial = T::from(0.0);
-                for (&x, &wk) in self.tangent_rule.nodes().iter().zip(self.tangent_rule.weights()) {
+                for (&x, &wk) in self
+                    .tangent_rule
+                    .nodes()
+                    .iter()
+                    .zip(self.tangent_rule.weights())
+                {
                     let (sin_a, cos_a) = poly_alpha(thetas, s * x).sin_cos();
                     planar += sin_a * T::from(wk);
                     axial += cos_a * T::from(wk);
                 }
                 let scale = (T::from(self.length) + elongation) * sr;
-                let position =
-                    Vector3::new(cos_phi * planar * scale, sin_phi * planar * scale, axial * scale);
-                Pose { rotation: rotation_about_planar_axis(-sin_phi * alpha, cos_phi * alpha), position }
+                let position = Vector3::new(
+                    cos_phi * planar * scale,
+                    sin_phi * planar * scale,
+                    axial * scale,
+                );
+                Pose {
+                    rotation: rotation_about_planar_axis(-sin_phi * alpha, cos_phi * alpha),
+                    position,
+                }
             }
         }
     }
@@ -191,7 +214,11 @@ mod tests {
 
     #[test]
     fn straight_segment_is_along_z() {
-        for p in [Parametrization::Pcc, Parametrization::Poly { order: 3 }, Parametrization::DeltaPcc { d_delta: 1.0 }] {
+        for p in [
+            Parametrization::Pcc,
+            Parametrization::Poly { order: 3 },
+            Parametrization::DeltaPcc { d_delta: 1.0 },
+        ] {
             let seg = Segment::new(p, 0.2);
             let q = vec![0.0; seg.dof()];
             let pose = seg.local_pose(&q, 1.0);

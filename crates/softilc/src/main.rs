@@ -6,7 +6,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "softilc", version, about = "Model, simulate and learn to control tendon-driven continuum soft robots")]
+#[command(
+    name = "softilc",
+    version,
+    about = "Model, simulate and learn to control tendon-driven continuum soft robots"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -20,7 +24,12 @@ enum Command {
         #[arg(long)]
         robot: PathBuf,
         /// Configuration q, comma separated (rad, m).
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            required = true
+        )]
         q: Vec<f64>,
         /// Velocity q̇, comma separated (default zero).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
@@ -36,12 +45,21 @@ enum Command {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Model { robot, q, qdot, u, json } => {
+        Command::Model {
+            robot,
+            q,
+            qdot,
+            u,
+            json,
+        } => {
             let robot = softilc::load_robot(&robot)?;
             let report = softilc::evaluate(&robot, &q, qdot.as_deref(), u.as_deref())
                 .with_context(|| format!("evaluating robot {}", robot.name))?;
             if json {
-                println!("{}", serde_json::to_string(&report).context("serialising the report")?);
+                println!(
+                    "{}",
+                    serde_json::to_string(&report).context("serialising the report")?
+                );
             } else {
                 print!("{}", report.to_text());
             }

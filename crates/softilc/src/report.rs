@@ -1,7 +1,9 @@
 //! One evaluation of the model at `(q, q̇[, u])`: what `softilc model` prints.
 
 use crate::robot_file::{Robot, coordinate_names};
-use dynamics::{Data, actuation_matrix, bias, coriolis_matrix, energy, forward_dynamics, mass_matrix};
+use dynamics::{
+    Data, actuation_matrix, bias, coriolis_matrix, energy, forward_dynamics, mass_matrix,
+};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -93,16 +95,30 @@ pub enum ReportError {
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|r| m.row(r).iter().copied().collect()).collect()
+    (0..m.nrows())
+        .map(|r| m.row(r).iter().copied().collect())
+        .collect()
 }
 
 fn vec_of(v: &DVector<f64>) -> Vec<f64> {
     v.iter().copied().collect()
 }
 
-fn check(what: &'static str, v: &[f64], expected: usize, robot: &Robot, names: &[String]) -> Result<(), ReportError> {
+fn check(
+    what: &'static str,
+    v: &[f64],
+    expected: usize,
+    robot: &Robot,
+    names: &[String],
+) -> Result<(), ReportError> {
     if v.len() != expected {
-        return Err(ReportError::Length { what, got: v.len(), expected, robot: robot.name.clone(), names: names.join(", ") });
+        return Err(ReportError::Length {
+            what,
+            got: v.len(),
+            expected,
+            robot: robot.name.clone(),
+            names: names.join(", "),
+        });
     }
     match v.iter().position(|x| !x.is_finite()) {
         Some(index) => Err(ReportError::NotFinite { what, index }),
@@ -111,7 +127,12 @@ fn check(what: &'static str, v: &[f64], expected: usize, robot: &Robot, names: &
 }
 
 /// Evaluates every quantity of `robot` at `(q, q̇)`, and `q̈` for inputs `u` when given.
-pub fn evaluate(robot: &Robot, q: &[f64], qdot: Option<&[f64]>, u: Option<&[f64]>) -> Result<ModelReport, ReportError> {
+pub fn evaluate(
+    robot: &Robot,
+    q: &[f64],
+    qdot: Option<&[f64]>,
+    u: Option<&[f64]>,
+) -> Result<ModelReport, ReportError> {
     let model = &robot.model;
     let n = model.dof();
     let names = coordinate_names(model);
@@ -133,14 +154,30 @@ pub fn evaluate(robot: &Robot, q: &[f64], qdot: Option<&[f64]>, u: Option<&[f64]
     let (c_qdot, g) = (data.coriolis.clone(), data.gravity.clone());
     let tip = data.tip();
     let tip_position = tip.pose.position.iter().copied().collect();
-    let tip_rotation = (0..3).map(|r| tip.pose.rotation.row(r).iter().copied().collect()).collect();
-    let tip_jacobian = (0..6)
-        .map(|r| (0..n).map(|c| if r < 3 { tip.jacobian_linear[c][r] } else { tip.jacobian_angular[c][r - 3] }).collect())
+    let tip_rotation = (0..3)
+        .map(|r| tip.pose.rotation.row(r).iter().copied().collect())
         .collect();
-    let a = model.actuation().map(|_| rows(actuation_matrix(model, &mut data, q)));
+    let tip_jacobian = (0..6)
+        .map(|r| {
+            (0..n)
+                .map(|c| {
+                    if r < 3 {
+                        tip.jacobian_linear[c][r]
+                    } else {
+                        tip.jacobian_angular[c][r - 3]
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let a = model
+        .actuation()
+        .map(|_| rows(actuation_matrix(model, &mut data, q)));
     let e = energy(model, &mut data, q, qdot);
     let qddot = match u {
-        Some(u) => Some(vec_of(forward_dynamics(model, &mut data, q, qdot, u, None)?)),
+        Some(u) => Some(vec_of(forward_dynamics(
+            model, &mut data, q, qdot, u, None,
+        )?)),
         None => None,
     };
     Ok(ModelReport {
@@ -158,7 +195,11 @@ pub fn evaluate(robot: &Robot, q: &[f64], qdot: Option<&[f64]>, u: Option<&[f64]
         tip_position,
         tip_rotation,
         tip_jacobian,
-        energy: EnergyReport { kinetic: e.kinetic, gravity: e.gravity, elastic: e.elastic },
+        energy: EnergyReport {
+            kinetic: e.kinetic,
+            gravity: e.gravity,
+            elastic: e.elastic,
+        },
         output: vec_of(&robot.output.evaluate(model.chain(), q)),
         qddot,
     })
@@ -169,8 +210,19 @@ impl ModelReport {
     pub fn to_text(&self) -> String {
         use std::fmt::Write;
         let mut out = String::new();
-        let vector = |v: &[f64]| v.iter().map(|x| format!("{x:>13.6e}")).collect::<Vec<_>>().join(" ");
-        let _ = writeln!(out, "robot {} ({} coordinates: {})", self.robot, self.dof, self.coordinates.join(", "));
+        let vector = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:>13.6e}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        let _ = writeln!(
+            out,
+            "robot {} ({} coordinates: {})",
+            self.robot,
+            self.dof,
+            self.coordinates.join(", ")
+        );
         let mut matrix = |name: &str, m: &[Vec<f64>]| {
             let _ = writeln!(out, "{name} =");
             for row in m {
@@ -185,7 +237,10 @@ impl ModelReport {
             matrix("A", a);
         }
         matrix("tip rotation", &self.tip_rotation);
-        matrix("tip Jacobian (linear rows, then angular)", &self.tip_jacobian);
+        matrix(
+            "tip Jacobian (linear rows, then angular)",
+            &self.tip_jacobian,
+        );
         let _ = writeln!(out, "n (bias)       = {}", vector(&self.n));
         let _ = writeln!(out, "C q̇            = {}", vector(&self.C_qdot));
         let _ = writeln!(out, "G              = {}", vector(&self.G));
@@ -195,7 +250,11 @@ impl ModelReport {
             let _ = writeln!(out, "q̈              = {}", vector(a));
         }
         let e = &self.energy;
-        let _ = writeln!(out, "energy: kinetic {:.9e} J, gravity {:.9e} J, elastic {:.9e} J", e.kinetic, e.gravity, e.elastic);
+        let _ = writeln!(
+            out,
+            "energy: kinetic {:.9e} J, gravity {:.9e} J, elastic {:.9e} J",
+            e.kinetic, e.gravity, e.elastic
+        );
         out
     }
 }

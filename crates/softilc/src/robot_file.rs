@@ -1,7 +1,9 @@
 //! Robot files: the RON description of a robot (schema in `docs/scenarios.md`).
 
 use actuation::{Actuation, Tendons};
-use dynamics::{DEFAULT_QUADRATURE_POINTS, Elasticity, MassModel, Model, ModelError, Payload, SegmentModel};
+use dynamics::{
+    DEFAULT_QUADRATURE_POINTS, Elasticity, MassModel, Model, ModelError, Payload, SegmentModel,
+};
 use kinematics::{OutputMap, Parametrization, Segment};
 use nalgebra::{DMatrix, Vector3};
 use serde::Deserialize;
@@ -205,20 +207,29 @@ pub enum RobotFileError {
 
 /// Reads and checks a robot file.
 pub fn load_robot(path: &Path) -> Result<Robot, RobotFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io { path: path.to_owned(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
     parse_robot(&text, path)
 }
 
 /// Parses robot-file text; `path` names the source in errors.
 pub fn parse_robot(text: &str, path: &Path) -> Result<Robot, RobotFileError> {
-    let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME | ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES);
+    let options = ron::Options::default().with_default_extension(
+        ron::extensions::Extensions::IMPLICIT_SOME
+            | ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES,
+    );
     let spec: RobotSpec = options.from_str(text).map_err(|e| RobotFileError::Syntax {
         path: path.to_owned(),
         line: e.span.start.line,
         column: e.span.start.col,
         message: e.code.to_string(),
     })?;
-    spec.build().map_err(|message| RobotFileError::Invalid { path: path.to_owned(), message })
+    spec.build().map_err(|message| RobotFileError::Invalid {
+        path: path.to_owned(),
+        message,
+    })
 }
 
 impl RobotSpec {
@@ -234,9 +245,14 @@ impl RobotSpec {
             let is_delta = matches!(parametrization, Parametrization::DeltaPcc { .. });
             let angle_term = |name: &str, v: Option<f64>| match (is_delta, v) {
                 (false, Some(x)) => Ok(x),
-                (false, None) => Err(format!("segment {i}: {name} is required for a {:?} segment", s.parametrization)),
+                (false, None) => Err(format!(
+                    "segment {i}: {name} is required for a {:?} segment",
+                    s.parametrization
+                )),
                 (true, None) => Ok(0.0),
-                (true, Some(_)) => Err(format!("segment {i}: {name} has no meaning for a DeltaPcc segment (it has no φ coordinate)")),
+                (true, Some(_)) => Err(format!(
+                    "segment {i}: {name} has no meaning for a DeltaPcc segment (it has no φ coordinate)"
+                )),
             };
             let elasticity = Elasticity {
                 kappa: s.kappa,
@@ -261,13 +277,22 @@ impl RobotSpec {
         let payloads = self
             .payloads
             .iter()
-            .map(|p| Payload { mass: p.mass, segment: p.segment.unwrap_or(last), s: p.s })
+            .map(|p| Payload {
+                mass: p.mass,
+                segment: p.segment.unwrap_or(last),
+                s: p.s,
+            })
             .collect();
         let actuation = match &self.actuation {
             None => None,
-            Some(ActuationSpec::Direct { matrix }) => Some(Actuation::Direct(rows_to_matrix(matrix, "actuation matrix")?)),
+            Some(ActuationSpec::Direct { matrix }) => Some(Actuation::Direct(rows_to_matrix(
+                matrix,
+                "actuation matrix",
+            )?)),
             Some(ActuationSpec::TipTendons(t)) => Some(Actuation::TipTendons(tendons(t, last))),
-            Some(ActuationSpec::RoutedTendons(t)) => Some(Actuation::RoutedTendons(tendons(t, last))),
+            Some(ActuationSpec::RoutedTendons(t)) => {
+                Some(Actuation::RoutedTendons(tendons(t, last)))
+            }
         };
         let (gx, gy, gz) = self.gravity;
         let model = Model::new(
@@ -285,17 +310,29 @@ impl RobotSpec {
             OutputSpec::Linear { matrix } => {
                 let c = rows_to_matrix(matrix, "output matrix")?;
                 if c.ncols() != model.dof() {
-                    return Err(format!("output matrix has {} columns, the robot has {} coordinates", c.ncols(), model.dof()));
+                    return Err(format!(
+                        "output matrix has {} columns, the robot has {} coordinates",
+                        c.ncols(),
+                        model.dof()
+                    ));
                 }
                 OutputMap::Linear(c)
             }
         };
-        Ok(Robot { name: self.name.clone(), model, output })
+        Ok(Robot {
+            name: self.name.clone(),
+            model,
+            output,
+        })
     }
 }
 
 fn tendons(t: &TendonSpec, last: usize) -> Tendons {
-    Tendons { radius: t.radius, angles: t.angles_deg.iter().map(|a| a.to_radians()).collect(), segment: t.segment.unwrap_or(last) }
+    Tendons {
+        radius: t.radius,
+        angles: t.angles_deg.iter().map(|a| a.to_radians()).collect(),
+        segment: t.segment.unwrap_or(last),
+    }
 }
 
 fn rows_to_matrix(rows: &[Vec<f64>], what: &str) -> Result<DMatrix<f64>, String> {
@@ -304,7 +341,10 @@ fn rows_to_matrix(rows: &[Vec<f64>], what: &str) -> Result<DMatrix<f64>, String>
         return Err(format!("{what} is empty"));
     }
     if let Some(r) = rows.iter().position(|r| r.len() != cols) {
-        return Err(format!("{what}: row {r} has {} entries, row 0 has {cols}", rows[r].len()));
+        return Err(format!(
+            "{what}: row {r} has {} entries, row 0 has {cols}",
+            rows[r].len()
+        ));
     }
     Ok(DMatrix::from_fn(rows.len(), cols, |r, c| rows[r][c]))
 }
@@ -315,13 +355,17 @@ pub fn coordinate_names(model: &Model) -> Vec<String> {
     for (i, seg) in model.segments().iter().enumerate() {
         let k = i + 1;
         match seg.segment.parametrization() {
-            Parametrization::Pcc => names.extend([format!("φ{k}"), format!("θ{k}"), format!("δL{k}")]),
+            Parametrization::Pcc => {
+                names.extend([format!("φ{k}"), format!("θ{k}"), format!("δL{k}")])
+            }
             Parametrization::Poly { order } => {
                 names.push(format!("φ{k}"));
                 names.extend((0..=order).map(|o| format!("θ{o},{k}")));
                 names.push(format!("δL{k}"));
             }
-            Parametrization::DeltaPcc { .. } => names.extend([format!("Δx{k}"), format!("Δy{k}"), format!("δL{k}")]),
+            Parametrization::DeltaPcc { .. } => {
+                names.extend([format!("Δx{k}"), format!("Δy{k}"), format!("δL{k}")])
+            }
         }
     }
     names

@@ -12,12 +12,41 @@ fn softilc() -> Command {
 #[test]
 fn json_has_every_key_of_the_contract() {
     let out = softilc()
-        .args(["model", "--robot", "scenarios/robots/rig-delta-pcc.ron", "--q", "0.1,-0.05,-0.002", "--qdot", "-0.3,0.2,0.0", "--u", "1,2,1,0.5", "--json"])
+        .args([
+            "model",
+            "--robot",
+            "scenarios/robots/rig-delta-pcc.ron",
+            "--q",
+            "0.1,-0.05,-0.002",
+            "--qdot",
+            "-0.3,0.2,0.0",
+            "--u",
+            "1,2,1,0.5",
+            "--json",
+        ])
         .output()
         .expect("runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
-    for key in ["n", "M", "C", "C_qdot", "G", "K", "D", "A", "tip_position", "tip_rotation", "tip_jacobian", "energy", "qddot"] {
+    for key in [
+        "n",
+        "M",
+        "C",
+        "C_qdot",
+        "G",
+        "K",
+        "D",
+        "A",
+        "tip_position",
+        "tip_rotation",
+        "tip_jacobian",
+        "energy",
+        "qddot",
+    ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
     for key in ["kinetic", "gravity", "elastic"] {
@@ -29,7 +58,16 @@ fn json_has_every_key_of_the_contract() {
 
 #[test]
 fn text_output_is_readable() {
-    let out = softilc().args(["model", "--robot", "scenarios/robots/two-pcc-upright.ron", "--q", "0,0.5,0,0,0.5,0"]).output().expect("runs");
+    let out = softilc()
+        .args([
+            "model",
+            "--robot",
+            "scenarios/robots/two-pcc-upright.ron",
+            "--q",
+            "0,0.5,0,0,0.5,0",
+        ])
+        .output()
+        .expect("runs");
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("M =") && text.contains("energy: kinetic"));
@@ -38,10 +76,23 @@ fn text_output_is_readable() {
 
 #[test]
 fn wrong_q_length_names_the_expected_length() {
-    let out = softilc().args(["model", "--robot", "scenarios/robots/two-pcc-upright.ron", "--q", "0.1,0.2", "--json"]).output().expect("runs");
+    let out = softilc()
+        .args([
+            "model",
+            "--robot",
+            "scenarios/robots/two-pcc-upright.ron",
+            "--q",
+            "0.1,0.2",
+            "--json",
+        ])
+        .output()
+        .expect("runs");
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("q has 2 values") && err.contains("expects 6"), "{err}");
+    assert!(
+        err.contains("q has 2 values") && err.contains("expects 6"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"));
 }
 
@@ -51,7 +102,12 @@ fn malformed_robot_file_gets_line_and_column() {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let file = dir.join("broken.ron");
     std::fs::write(&file, "Robot(\n    name: \"x\",\n    gravity: (0.0, 0.0, -9.81),\n    segments: [ (parametrization: Pcc, lenght: 0.3) ],\n)\n").expect("write");
-    let out = softilc().args(["model", "--robot"]).arg(&file).args(["--q", "0,0,0"]).output().expect("runs");
+    let out = softilc()
+        .args(["model", "--robot"])
+        .arg(&file)
+        .args(["--q", "0,0,0"])
+        .output()
+        .expect("runs");
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("broken.ron:4:"), "{err}");
@@ -62,13 +118,30 @@ fn malformed_robot_file_gets_line_and_column() {
 #[test]
 fn singular_configuration_and_missing_file_are_errors_not_panics() {
     // Straight Pcc: φ has no inertia, so q̈ is undefined.
-    let out = softilc().args(["model", "--robot", "scenarios/robots/rig-pcc.ron", "--q", "0,0,0", "--u", "1,1,1,1"]).output().expect("runs");
+    let out = softilc()
+        .args([
+            "model",
+            "--robot",
+            "scenarios/robots/rig-pcc.ron",
+            "--q",
+            "0,0,0",
+            "--u",
+            "1,1,1,1",
+        ])
+        .output()
+        .expect("runs");
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("singular"), "{err}");
-    let out = softilc().args(["model", "--robot", "no/such/robot.ron", "--q", "0"]).output().expect("runs");
+    let out = softilc()
+        .args(["model", "--robot", "no/such/robot.ron", "--q", "0"])
+        .output()
+        .expect("runs");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("no/such/robot.ron"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("no/such/robot.ron"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -80,7 +153,9 @@ fn every_shipped_robot_loads_and_evaluates() {
         let robot = softilc::load_robot(&path).unwrap_or_else(|e| panic!("{e}"));
         let stem = path.file_stem().and_then(|s| s.to_str()).expect("name");
         assert_eq!(robot.name, stem, "files are named after their robot");
-        let q: Vec<f64> = (0..robot.model.dof()).map(|k| 0.05 + 0.01 * k as f64).collect();
+        let q: Vec<f64> = (0..robot.model.dof())
+            .map(|k| 0.05 + 0.01 * k as f64)
+            .collect();
         let report = softilc::evaluate(&robot, &q, None, None).expect("evaluates");
         assert!(report.M.iter().flatten().all(|x| x.is_finite()));
         count += 1;
