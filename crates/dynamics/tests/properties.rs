@@ -265,22 +265,15 @@ proptest! {
 /// PCC mass matrix is the pull-back `Fᵀ M_Δ F` of the ΔPCC one, `F = ∂(Δx, Δy, δL)/∂(φ, θ, δL)`.
 #[test]
 fn delta_pcc_is_pcc_through_the_coordinate_map() {
-    let build = |p: Parametrization| {
-        let seg = SegmentModel {
-            segment: Segment::new(p, 0.098),
-            mass_model: MassModel::Distributed,
-            mass: 1.0,
-            inertia: Vector3::new(3e-4, 2e-4, 1e-5),
-            elasticity: Elasticity {
-                kappa: 10.0,
-                kappa_phi: 0.0,
-                kappa_dl: 2000.0,
-                d: 5.0,
-                d_phi: 0.0,
-                d_dl: 20.0,
-            },
-        };
-        Model::new(vec![seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
+    let build = |p| {
+        upright_chain(
+            p,
+            0.098,
+            1.0,
+            Vector3::new(3e-4, 2e-4, 1e-5),
+            elastic(10.0, 0.0, 2000.0, 5.0, 0.0, 20.0),
+            1,
+        )
     };
     let d = 1.7;
     let pcc = build(Parametrization::Pcc);
@@ -320,29 +313,15 @@ fn delta_pcc_is_pcc_through_the_coordinate_map() {
 /// Gauss–Legendre quadrature of the tangent) give the same dynamics.
 #[test]
 fn pcc_closed_form_and_poly0_quadrature_give_the_same_dynamics() {
-    let build = |p: Parametrization| {
-        let seg = SegmentModel {
-            segment: Segment::new(p, 0.3),
-            mass_model: MassModel::Distributed,
-            mass: 0.25,
-            inertia: Vector3::new(5e-3, 5e-3, 0.0),
-            elasticity: Elasticity {
-                kappa: 10.0,
-                kappa_phi: 10.0,
-                kappa_dl: 1000.0,
-                d: 5.0,
-                d_phi: 5.0,
-                d_dl: 10.0,
-            },
-        };
-        Model::new(
-            vec![seg.clone(), seg],
-            vec![],
-            Vector3::new(0.0, 0.0, -9.81),
-            None,
-            8,
+    let build = |p| {
+        upright_chain(
+            p,
+            0.3,
+            0.25,
+            Vector3::new(5e-3, 5e-3, 0.0),
+            elastic(10.0, 10.0, 1000.0, 5.0, 5.0, 10.0),
+            2,
         )
-        .expect("valid")
     };
     let (a, b) = (
         build(Parametrization::Pcc),
@@ -367,22 +346,15 @@ fn pcc_closed_form_and_poly0_quadrature_give_the_same_dynamics() {
 /// the same straight pose is regular and finite.
 #[test]
 fn pcc_singularity_is_reported_and_delta_pcc_is_regular_through_it() {
-    let build = |p: Parametrization| {
-        let seg = SegmentModel {
-            segment: Segment::new(p, 0.098),
-            mass_model: MassModel::Distributed,
-            mass: 1.0,
-            inertia: Vector3::new(3e-4, 3e-4, 0.0),
-            elasticity: Elasticity {
-                kappa: 10.0,
-                kappa_phi: 10.0,
-                kappa_dl: 2000.0,
-                d: 5.0,
-                d_phi: 5.0,
-                d_dl: 20.0,
-            },
-        };
-        Model::new(vec![seg], vec![], Vector3::new(0.0, 0.0, -9.81), None, 8).expect("valid")
+    let build = |p| {
+        upright_chain(
+            p,
+            0.098,
+            1.0,
+            Vector3::new(3e-4, 3e-4, 0.0),
+            elastic(10.0, 10.0, 2000.0, 5.0, 5.0, 20.0),
+            1,
+        )
     };
     let pcc = build(Parametrization::Pcc);
     let err = forward_dynamics(&pcc, &mut Data::new(&pcc), &[0.0; 3], &[0.0; 3], &[], None)
@@ -411,4 +383,41 @@ fn pcc_singularity_is_reported_and_delta_pcc_is_regular_through_it() {
     .expect("regular")
     .clone();
     assert!((&a0 - &a1).amax() < 1e-5 * a0.amax(), "{a0} {a1}");
+}
+
+/// `count` identical distributed-mass segments standing up, unactuated.
+fn upright_chain(
+    p: Parametrization,
+    length: f64,
+    mass: f64,
+    inertia: Vector3<f64>,
+    elasticity: Elasticity,
+    count: usize,
+) -> Model {
+    let seg = SegmentModel {
+        segment: Segment::new(p, length),
+        mass_model: MassModel::Distributed,
+        mass,
+        inertia,
+        elasticity,
+    };
+    Model::new(
+        vec![seg; count],
+        vec![],
+        Vector3::new(0.0, 0.0, -9.81),
+        None,
+        8,
+    )
+    .expect("valid")
+}
+
+fn elastic(kappa: f64, kappa_phi: f64, kappa_dl: f64, d: f64, d_phi: f64, d_dl: f64) -> Elasticity {
+    Elasticity {
+        kappa,
+        kappa_phi,
+        kappa_dl,
+        d,
+        d_phi,
+        d_dl,
+    }
 }

@@ -34,6 +34,15 @@ impl Chain {
         }
     }
 
+    /// Panics with a message naming `what` unless `len` equals the number of coordinates.
+    pub fn assert_coordinates(&self, what: &str, len: usize) {
+        assert_eq!(
+            len, self.dof,
+            "{what} has {len} entries, the chain has {} coordinates",
+            self.dof
+        );
+    }
+
     /// Total number of configuration coordinates `n`.
     pub fn dof(&self) -> usize {
         self.dof
@@ -55,13 +64,7 @@ impl Chain {
     /// # Panics
     /// If `q.len() != self.dof()` or `segment` is out of range.
     pub fn pose<T: Real>(&self, q: &[T], segment: usize, s: f64) -> Pose<T> {
-        assert_eq!(
-            q.len(),
-            self.dof,
-            "q has {} entries, the chain has {} coordinates",
-            q.len(),
-            self.dof
-        );
+        self.assert_coordinates("q", q.len());
         let mut frame = Pose::identity();
         for i in 0..segment {
             frame = frame.compose(&self.segments[i].local_pose(&q[self.coordinates(i)], 1.0));
@@ -126,21 +129,9 @@ impl Chain {
     /// # Panics
     /// If `q` (or `qdot`) does not have `dof()` entries, or `data` was made for another chain.
     pub fn update_frames<T: Real>(&self, data: &mut FramesData<T>, q: &[T], qdot: Option<&[T]>) {
-        assert_eq!(
-            q.len(),
-            self.dof,
-            "q has {} entries, the chain has {} coordinates",
-            q.len(),
-            self.dof
-        );
+        self.assert_coordinates("q", q.len());
         if let Some(v) = qdot {
-            assert_eq!(
-                v.len(),
-                self.dof,
-                "q̇ has {} entries, the chain has {} coordinates",
-                v.len(),
-                self.dof
-            );
+            self.assert_coordinates("q̇", v.len());
         }
         assert_eq!(
             data.tips.len(),

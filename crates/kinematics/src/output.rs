@@ -34,13 +34,7 @@ impl OutputMap {
     /// # Panics
     /// If `q` does not have `chain.dof()` entries, or a `Linear` map has another column count.
     pub fn evaluate<T: Real>(&self, chain: &Chain, q: &[T]) -> DVector<T> {
-        assert_eq!(
-            q.len(),
-            chain.dof(),
-            "q has {} entries, the chain has {} coordinates",
-            q.len(),
-            chain.dof()
-        );
+        chain.assert_coordinates("q", q.len());
         match self {
             OutputMap::Sum => {
                 let mut y = DVector::from_element(3, T::from(0.0));
