@@ -22,7 +22,7 @@ struct Case {
 fn parametrization() -> impl Strategy<Value = Parametrization> {
     prop_oneof![
         Just(Parametrization::Pcc),
-        (0usize..=3).prop_map(|order| Parametrization::Poly { order }),
+        (0usize..=5).prop_map(|order| Parametrization::Poly { order }),
         (0.5..2.0f64).prop_map(|d_delta| Parametrization::DeltaPcc { d_delta }),
     ]
 }

@@ -2,7 +2,7 @@
 //! poses, geometric Jacobians, velocities and bias accelerations at chosen points.
 
 use crate::pose::Pose;
-use crate::scalar::{Real, vee_of_skew_part};
+use crate::scalar::{Real, angular_from_rotation_rate};
 use crate::segment::Segment;
 use nalgebra::{Const, U1};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -90,7 +90,7 @@ impl Chain {
             let pose = self.pose(&seeded, segment, s);
             seeded[k].eps = T::from(0.0);
             let rotation = pose.rotation.map(|x| x.re);
-            let omega = vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * rotation.transpose()));
+            let omega = angular_from_rotation_rate(&pose.rotation.map(|x| x.eps), &rotation);
             for r in 0..3 {
                 jac[(r, k)] = pose.position[r].eps;
                 jac[(r + 3, k)] = omega[r];
@@ -142,30 +142,28 @@ impl Chain {
             frames,
             tips,
             by_segment,
-            points,
             scratch,
             base,
+            arcs,
+            ..
         } = data;
         for (i, seg) in self.segments.iter().enumerate() {
             let range = self.coordinates(i);
             let qi = &q[range.clone()];
             let qdi = qdot.map(|v| &v[range.clone()]);
+            // Every point of the segment from one shape per pass; the tip (s = 1) comes last.
+            let along = &arcs[i];
+            scratch.evaluate_segment(seg, qi, qdi, along);
             let base_ref = if i == 0 { &*base } else { &tips[i - 1] };
-            for &f in &by_segment[i] {
-                if points[f].s != 1.0 {
-                    scratch.evaluate(seg, qi, qdi, points[f].s);
-                    scratch.compose(base_ref, range.start, &mut frames[f]);
-                }
+            for (local, &f) in scratch.points[..along.len() - 1].iter().zip(&by_segment[i]) {
+                local.compose(base_ref, range.start, seg.dof(), &mut frames[f]);
             }
-            scratch.evaluate(seg, qi, qdi, 1.0);
             let (done, rest) = tips.split_at_mut(i);
             let base_ref: &FrameState<T> = if i == 0 { base } else { &done[i - 1] };
-            scratch.compose(base_ref, range.start, &mut rest[0]);
-            // Frames at the tip are the tip frame: copy instead of evaluating twice.
-            for &f in &by_segment[i] {
-                if points[f].s == 1.0 {
-                    frames[f].copy_from(&rest[0]);
-                }
+            scratch.points[along.len() - 1].compose(base_ref, range.start, seg.dof(), &mut rest[0]);
+            // Frames at the tip are the tip frame: copied, not evaluated twice.
+            for &f in &by_segment[i][along.len() - 1..] {
+                frames[f].copy_from(&rest[0]);
             }
         }
     }
@@ -250,6 +248,8 @@ pub struct FramesData<T: Real> {
     scratch: LocalScratch<T>,
     /// The robot base: fixed, at the origin.
     base: FrameState<T>,
+    /// Per segment, the arc lengths evaluated: off-tip frames, then 1.
+    arcs: Vec<Vec<f64>>,
 }
 
 impl<T: Real> FramesData<T> {
@@ -266,14 +266,29 @@ impl<T: Real> FramesData<T> {
             );
             by_segment[p.segment].push(f);
         }
+        // Per segment: frames off the tip first (their s in `arcs`, then s = 1 for the tip
+        // itself), frames at the tip after.
+        let mut arcs = Vec::with_capacity(nseg);
+        for frames in &mut by_segment {
+            frames.sort_by_key(|&f| points[f].s == 1.0);
+            let mut along: Vec<f64> = frames
+                .iter()
+                .map(|&f| points[f].s)
+                .filter(|&s| s != 1.0)
+                .collect();
+            along.push(1.0);
+            arcs.push(along);
+        }
         let max_local = chain.segments.iter().map(Segment::dof).max().unwrap_or(0);
+        let max_points = arcs.iter().map(Vec::len).max().unwrap_or(0);
         Self {
             frames: vec![FrameState::fixed(chain.dof); points.len()],
             tips: vec![FrameState::fixed(chain.dof); nseg],
             by_segment,
             points: points.to_vec(),
-            scratch: LocalScratch::new(max_local),
+            scratch: LocalScratch::new(max_local, max_points),
             base: FrameState::fixed(chain.dof),
+            arcs,
         }
     }
 
@@ -293,13 +308,10 @@ impl<T: Real> FramesData<T> {
     }
 }
 
-/// Local (segment-frame) derivatives at one point, by one `Dual` pass per local coordinate
-/// and one second-order `Dual2` pass along `q̇_i`.
+/// Local (segment-frame) state at one point: pose, derivatives along each local coordinate,
+/// and the motion along `q̇_i` (relative to the segment's base frame).
 #[derive(Debug, Clone)]
-struct LocalScratch<T: Real> {
-    dual: Vec<Dual<T>>,
-    dual2: Vec<Dual2<T>>,
-    dof: usize,
+struct LocalPoint<T: Real> {
     rotation: Matrix3<T>,
     position: Vector3<T>,
     dp: Vec<Vector3<T>>,
@@ -311,13 +323,20 @@ struct LocalScratch<T: Real> {
     angular_acceleration: Vector3<T>,
 }
 
+/// Local derivatives of all points of one segment: one multi-direction dual pass (one `Dual`
+/// pass per direction for segments of more than 6 coordinates) and one second-order `Dual2`
+/// pass along `q̇_i`, each evaluating the segment's shape once.
+#[derive(Debug, Clone)]
+struct LocalScratch<T: Real> {
+    dual: Vec<Dual<T>>,
+    dual2: Vec<Dual2<T>>,
+    points: Vec<LocalPoint<T>>,
+}
+
 impl<T: Real> LocalScratch<T> {
-    fn new(max_local: usize) -> Self {
+    fn new(max_local: usize, max_points: usize) -> Self {
         let z = Vector3::zeros();
-        Self {
-            dual: vec![Dual::from_re(T::from(0.0)); max_local],
-            dual2: vec![Dual2::from_re(T::from(0.0)); max_local],
-            dof: 0,
+        let point = LocalPoint {
             rotation: Matrix3::identity(),
             position: z,
             dp: vec![z; max_local],
@@ -327,79 +346,92 @@ impl<T: Real> LocalScratch<T> {
             omega: z,
             acceleration: z,
             angular_acceleration: z,
+        };
+        Self {
+            dual: vec![Dual::from_re(T::from(0.0)); max_local],
+            dual2: vec![Dual2::from_re(T::from(0.0)); max_local],
+            points: vec![point; max_points],
         }
     }
 
-    fn evaluate(&mut self, seg: &Segment, q: &[T], qdot: Option<&[T]>, s: f64) {
-        let n = q.len();
-        self.dof = n;
-        // One multi-direction pass for the usual sizes, one pass per direction otherwise.
-        match n {
-            3 => self.jacobian_in_one_pass::<3>(seg, q, s),
-            4 => self.jacobian_in_one_pass::<4>(seg, q, s),
-            5 => self.jacobian_in_one_pass::<5>(seg, q, s),
-            6 => self.jacobian_in_one_pass::<6>(seg, q, s),
-            _ => self.jacobian_by_directions(seg, q, s),
+    fn evaluate_segment(&mut self, seg: &Segment, q: &[T], qdot: Option<&[T]>, along: &[f64]) {
+        match q.len() {
+            3 => self.jacobian_in_one_pass::<3>(seg, q, along),
+            4 => self.jacobian_in_one_pass::<4>(seg, q, along),
+            5 => self.jacobian_in_one_pass::<5>(seg, q, along),
+            6 => self.jacobian_in_one_pass::<6>(seg, q, along),
+            _ => self.jacobian_by_directions(seg, q, along),
         }
-        if n == 0 {
-            let pose = seg.local_pose(q, s);
-            self.rotation = pose.rotation;
-            self.position = pose.position;
-        }
-        self.with_velocity = qdot.is_some();
-        if let Some(qd) = qdot {
-            for ((d, &x), &v) in self.dual2[..n].iter_mut().zip(q).zip(qd) {
-                *d = Dual2::new(x, v, T::from(0.0));
+        let points = &mut self.points[..along.len()];
+        match qdot {
+            Some(qd) => {
+                for ((d, &x), &v) in self.dual2.iter_mut().zip(q).zip(qd) {
+                    *d = Dual2::new(x, v, T::from(0.0));
+                }
+                let shape = seg.shape(&self.dual2[..q.len()]);
+                for (point, &s) in points.iter_mut().zip(along) {
+                    let pose = shape.pose_at(s);
+                    let r = point.rotation;
+                    point.with_velocity = true;
+                    point.velocity = pose.position.map(|x| x.v1);
+                    point.acceleration = pose.position.map(|x| x.v2);
+                    point.omega = angular_from_rotation_rate(&pose.rotation.map(|x| x.v1), &r);
+                    // R̈ Rᵀ = [ω̇]× + [ω]×², whose skew part is [ω̇]×.
+                    point.angular_acceleration =
+                        angular_from_rotation_rate(&pose.rotation.map(|x| x.v2), &r);
+                }
             }
-            let pose = seg.local_pose(&self.dual2[..n], s);
-            let rt = self.rotation.transpose();
-            self.velocity = pose.position.map(|x| x.v1);
-            self.acceleration = pose.position.map(|x| x.v2);
-            self.omega = vee_of_skew_part(&(pose.rotation.map(|x| x.v1) * rt));
-            // R̈ Rᵀ = [ω̇]× + [ω]×², whose skew part is [ω̇]×.
-            self.angular_acceleration = vee_of_skew_part(&(pose.rotation.map(|x| x.v2) * rt));
+            None => points.iter_mut().for_each(|p| p.with_velocity = false),
         }
     }
 
-    fn jacobian_by_directions(&mut self, seg: &Segment, q: &[T], s: f64) {
+    fn jacobian_by_directions(&mut self, seg: &Segment, q: &[T], along: &[f64]) {
         let n = q.len();
-        for (d, &x) in self.dual[..n].iter_mut().zip(q) {
+        for (d, &x) in self.dual.iter_mut().zip(q) {
             *d = Dual::from_re(x);
+        }
+        for (point, &s) in self.points.iter_mut().zip(along) {
+            let pose = seg.local_pose(q, s);
+            (point.rotation, point.position) = (pose.rotation, pose.position);
         }
         for k in 0..n {
             self.dual[k].eps = T::from(1.0);
-            let pose = seg.local_pose(&self.dual[..n], s);
-            self.dual[k].eps = T::from(0.0);
-            if k == 0 {
-                self.rotation = pose.rotation.map(|x| x.re);
-                self.position = pose.position.map(|x| x.re);
+            let shape = seg.shape(&self.dual[..n]);
+            for (point, &s) in self.points.iter_mut().zip(along) {
+                let pose = shape.pose_at(s);
+                point.dp[k] = pose.position.map(|x| x.eps);
+                point.domega[k] =
+                    angular_from_rotation_rate(&pose.rotation.map(|x| x.eps), &point.rotation);
             }
-            self.dp[k] = pose.position.map(|x| x.eps);
-            self.domega[k] =
-                vee_of_skew_part(&(pose.rotation.map(|x| x.eps) * self.rotation.transpose()));
+            self.dual[k].eps = T::from(0.0);
         }
     }
 
-    fn jacobian_in_one_pass<const N: usize>(&mut self, seg: &Segment, q: &[T], s: f64) {
+    fn jacobian_in_one_pass<const N: usize>(&mut self, seg: &Segment, q: &[T], along: &[f64]) {
         let seeded: [DualVec<T, Const<N>>; N] = std::array::from_fn(|j| {
             DualVec::new(q[j], Derivative::derivative_generic(Const::<N>, U1, j))
         });
-        let pose = seg.local_pose(&seeded, s);
-        self.rotation = pose.rotation.map(|x| x.re);
-        self.position = pose.position.map(|x| x.re);
+        let shape = seg.shape(&seeded);
         let grad = |x: &DualVec<T, Const<N>>| x.eps.unwrap_generic(Const::<N>, U1);
-        let dp: [_; 3] = std::array::from_fn(|r| grad(&pose.position[r]));
-        let dr: [_; 9] = std::array::from_fn(|i| grad(&pose.rotation[i]));
-        let rt = self.rotation.transpose();
-        for k in 0..N {
-            self.dp[k] = Vector3::new(dp[0][k], dp[1][k], dp[2][k]);
-            let drk = Matrix3::from_fn(|r, c| dr[r + 3 * c][k]);
-            self.domega[k] = vee_of_skew_part(&(drk * rt));
+        for (point, &s) in self.points.iter_mut().zip(along) {
+            let pose = shape.pose_at(s);
+            point.rotation = pose.rotation.map(|x| x.re);
+            point.position = pose.position.map(|x| x.re);
+            let dp: [_; 3] = std::array::from_fn(|r| grad(&pose.position[r]));
+            let dr: [_; 9] = std::array::from_fn(|i| grad(&pose.rotation[i]));
+            for k in 0..N {
+                point.dp[k] = Vector3::new(dp[0][k], dp[1][k], dp[2][k]);
+                let drk = Matrix3::from_fn(|r, c| dr[r + 3 * c][k]);
+                point.domega[k] = angular_from_rotation_rate(&drk, &point.rotation);
+            }
         }
     }
+}
 
-    /// Moves the local state through the base frame's state into `out`.
-    fn compose(&self, base: &FrameState<T>, offset: usize, out: &mut FrameState<T>) {
+impl<T: Real> LocalPoint<T> {
+    /// Moves the local state through the base frame's state into `out`; the segment's
+    /// coordinates are `offset..offset + dof`.
+    fn compose(&self, base: &FrameState<T>, offset: usize, dof: usize, out: &mut FrameState<T>) {
         let rb = base.pose.rotation;
         let r = rb * self.position;
         out.pose = Pose {
@@ -410,22 +442,21 @@ impl<T: Real> LocalScratch<T> {
             out.jacobian_linear[c] = base.jacobian_linear[c] + base.jacobian_angular[c].cross(&r);
             out.jacobian_angular[c] = base.jacobian_angular[c];
         }
-        for k in 0..self.dof {
+        for k in 0..dof {
             out.jacobian_linear[offset + k] = rb * self.dp[k];
             out.jacobian_angular[offset + k] = rb * self.domega[k];
         }
-        out.active = offset + self.dof;
+        out.active = offset + dof;
         if self.with_velocity {
             let wb = base.angular_velocity;
             let rel_v = rb * self.velocity;
             let rel_w = rb * self.omega;
             out.linear_velocity = base.linear_velocity + wb.cross(&r) + rel_v;
             out.angular_velocity = wb + rel_w;
-            let two = T::from(2.0);
             out.linear_bias = base.linear_bias
                 + base.angular_bias.cross(&r)
                 + wb.cross(&wb.cross(&r))
-                + wb.cross(&rel_v) * two
+                + wb.cross(&rel_v) * T::from(2.0)
                 + rb * self.acceleration;
             out.angular_bias =
                 base.angular_bias + wb.cross(&rel_w) + rb * self.angular_acceleration;

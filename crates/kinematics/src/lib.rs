@@ -43,7 +43,8 @@ pub use output::OutputMap;
 pub use pose::Pose;
 pub use quadrature::UnitQuadrature;
 pub use scalar::{
-    Real, lift3, rotation_about_planar_axis, rotation_from_vector, sinc_and_versine_of_squared,
-    sinc_of_squared, skew, vee_of_skew_part, versine_ratio_of_squared,
+    Real, angular_from_rotation_rate, lift3, rotation_about_planar_axis, rotation_from_vector,
+    sinc_and_versine_of_angle, sinc_and_versine_of_squared, sinc_of_squared, skew,
+    vee_of_skew_part, versine_ratio_of_squared,
 };
 pub use segment::{DEFAULT_TANGENT_QUADRATURE_POINTS, Parametrization, Segment};

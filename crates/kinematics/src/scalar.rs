@@ -48,31 +48,49 @@ pub fn sinc_and_versine_of_squared<T: Real>(u: T) -> (T, T) {
     if u.re() < SERIES_BELOW {
         (sinc_of_squared(u), versine_ratio_of_squared(u))
     } else {
-        let x = u.sqrt();
-        let (sh, ch) = (x * T::from(0.5)).sin_cos();
-        let two_sh = sh * T::from(2.0);
-        (two_sh * ch / x, two_sh * sh / u)
+        half_angle_ratios(u.sqrt())
     }
 }
 
-/// Rotation by the angle `|w|` about an axis in the xy-plane, `w = (w_x, w_y, 0)`: Rodrigues'
-/// formula with `[w]×² = w wᵀ − |w|² I` written out (every segment bends about such an axis).
+/// The same pair for a known angle `x` (rad): no square root, so no singular derivative.
 #[inline]
-pub fn rotation_about_planar_axis<T: Real>(wx: T, wy: T) -> nalgebra::Matrix3<T> {
-    let u = wx * wx + wy * wy;
-    let (a, b) = sinc_and_versine_of_squared(u);
+pub fn sinc_and_versine_of_angle<T: Real>(x: T) -> (T, T) {
+    let u = x * x;
+    if u.re() < SERIES_BELOW {
+        (sinc_of_squared(u), versine_ratio_of_squared(u))
+    } else {
+        half_angle_ratios(x)
+    }
+}
+
+#[inline]
+fn half_angle_ratios<T: Real>(x: T) -> (T, T) {
+    let (sh, ch) = (x * T::from(0.5)).sin_cos();
+    let two_sh_over_x = sh * T::from(2.0) * x.recip();
+    (
+        two_sh_over_x * ch,
+        two_sh_over_x * two_sh_over_x * T::from(0.5),
+    )
+}
+
+/// Rotation by the angle `|w|` about an axis in the xy-plane, `w = (w_x, w_y, 0)`: Rodrigues'
+/// formula with `[w]×² = w wᵀ − |w|² I` written out (every segment bends about such an axis);
+/// `(a, b)` are `(sin|w|/|w|, (1 − cos|w|)/|w|²)`.
+#[inline]
+pub fn rotation_about_planar_axis<T: Real>(wx: T, wy: T, (a, b): (T, T)) -> nalgebra::Matrix3<T> {
     let one = T::from(1.0);
-    let (awx, awy, bxy) = (a * wx, a * wy, b * wx * wy);
+    let (bxx, byy, bxy) = (b * wx * wx, b * wy * wy, b * wx * wy);
+    let (awx, awy) = (a * wx, a * wy);
     Matrix3::new(
-        one - b * wy * wy,
+        one - byy,
         bxy,
         awy,
         bxy,
-        one - b * wx * wx,
+        one - bxx,
         -awx,
         -awy,
         awx,
-        one - b * u,
+        one - bxx - byy,
     )
 }
 
@@ -104,6 +122,21 @@ pub fn vee_of_skew_part<T: Real>(m: &Matrix3<T>) -> Vector3<T> {
         (m[(2, 1)] - m[(1, 2)]) * h,
         (m[(0, 2)] - m[(2, 0)]) * h,
         (m[(1, 0)] - m[(0, 1)]) * h,
+    )
+}
+
+/// `vee(skew(Ṙ Rᵀ))`: the angular velocity (or Jacobian column) in the parent frame of a
+/// rotation `r` moving at `r_dot`, from six row products instead of a full matrix product.
+#[inline]
+pub fn angular_from_rotation_rate<T: Real>(r_dot: &Matrix3<T>, r: &Matrix3<T>) -> Vector3<T> {
+    let e = |i: usize, j: usize| {
+        r_dot[(i, 0)] * r[(j, 0)] + r_dot[(i, 1)] * r[(j, 1)] + r_dot[(i, 2)] * r[(j, 2)]
+    };
+    let h = T::from(0.5);
+    Vector3::new(
+        (e(2, 1) - e(1, 2)) * h,
+        (e(0, 2) - e(2, 0)) * h,
+        (e(1, 0) - e(0, 1)) * h,
     )
 }
 
@@ -146,7 +179,8 @@ mod tests {
     #[test]
     fn planar_axis_form_equals_general_rodrigues() {
         for (wx, wy) in [(0.3f64, -1.2f64), (1e-9, 2e-9), (0.0, 0.0), (2.5, 1.9)] {
-            let a = rotation_about_planar_axis(wx, wy);
+            let a =
+                rotation_about_planar_axis(wx, wy, sinc_and_versine_of_squared(wx * wx + wy * wy));
             let b = rotation_from_vector(&Vector3::new(wx, wy, 0.0));
             assert!((a - b).norm() < 1e-15);
         }
@@ -157,6 +191,15 @@ mod tests {
                     && (v - versine_ratio_of_squared(u)).abs() < 1e-16
             );
         }
+    }
+
+    #[test]
+    fn angular_rate_equals_vee_of_the_product() {
+        let r = rotation_from_vector(&Vector3::new(0.3, -0.7, 0.2));
+        let r_dot = Matrix3::new(0.1, -0.4, 0.3, 0.9, 0.2, -0.5, -0.3, 0.6, 0.7);
+        let a = angular_from_rotation_rate(&r_dot, &r);
+        let b = vee_of_skew_part(&(r_dot * r.transpose()));
+        assert!((a - b).norm() < 1e-15);
     }
 
     #[test]

@@ -2,7 +2,9 @@
 
 use crate::pose::Pose;
 use crate::quadrature::UnitQuadrature;
-use crate::scalar::{Real, rotation_about_planar_axis, sinc_and_versine_of_squared};
+use crate::scalar::{
+    Real, rotation_about_planar_axis, sinc_and_versine_of_angle, sinc_and_versine_of_squared,
+};
 use nalgebra::Vector3;
 use std::num::NonZeroUsize;
 
@@ -89,65 +91,93 @@ impl Segment {
     /// Pose at arc length `s ∈ [0, 1]` relative to the segment's base frame; `q` has `dof()`
     /// entries (rad, rad, m). The rotation maps segment-frame vectors to the base frame.
     pub fn local_pose<T: Real>(&self, q: &[T], s: f64) -> Pose<T> {
+        self.shape(q).pose_at(s)
+    }
+
+    /// What the poses along the segment share at `q` (bending plane, arc length): evaluate
+    /// it once, then [`Shape::pose_at`] for as many `s` as needed.
+    pub fn shape<'a, T: Real>(&'a self, q: &'a [T]) -> Shape<'a, T> {
         debug_assert_eq!(q.len(), self.dof());
-        let sr = T::from(s);
-        match self.parametrization {
-            Parametrization::Pcc => {
-                let (phi, theta, elongation) = (q[0], q[1], q[2]);
-                let (sin_phi, cos_phi) = phi.sin_cos();
-                let bend = theta * sr;
-                let (wx, wy) = (-sin_phi * bend, cos_phi * bend);
-                let (sinc, versine) = sinc_and_versine_of_squared(bend * bend);
-                let arc = T::from(self.length) + elongation;
-                // (1 − cos θs)/θ = θ s² (1 − cos θs)/(θs)²; sin θs/θ = s sinc(θs).
-                let lateral = arc * theta * T::from(s * s) * versine;
-                let position = Vector3::new(cos_phi * lateral, sin_phi * lateral, arc * sr * sinc);
-                Pose {
-                    rotation: rotation_about_planar_axis(wx, wy),
-                    position,
-                }
+        let elongation = q[q.len() - 1];
+        let arc = T::from(self.length) + elongation;
+        let (plane_x, plane_y) = match self.parametrization {
+            Parametrization::Pcc | Parametrization::Poly { .. } => {
+                let (sin_phi, cos_phi) = q[0].sin_cos();
+                (cos_phi, sin_phi)
             }
             Parametrization::DeltaPcc { d_delta } => {
                 let inv_d = T::from(1.0 / d_delta);
-                let (dx, dy, elongation) = (q[0] * inv_d, q[1] * inv_d, q[2]);
-                let (wx, wy) = (-dy * sr, dx * sr);
-                let (sinc, versine) = sinc_and_versine_of_squared(wx * wx + wy * wy);
-                let arc = T::from(self.length) + elongation;
-                let lateral = arc * T::from(s * s) * versine;
-                let position = Vector3::new(dx * lateral, dy * lateral, arc * sr * sinc);
+                (q[0] * inv_d, q[1] * inv_d)
+            }
+        };
+        Shape {
+            segment: self,
+            q,
+            arc,
+            plane_x,
+            plane_y,
+        }
+    }
+}
+
+/// One segment at one configuration, ready to give poses at any `s` (see [`Segment::shape`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Shape<'a, T: Real> {
+    segment: &'a Segment,
+    q: &'a [T],
+    /// `L + δL` (m).
+    arc: T,
+    /// `(cos φ, sin φ)` for Pcc/Poly; `(Δx, Δy)/d_Δ` for ΔPCC.
+    plane_x: T,
+    plane_y: T,
+}
+
+impl<T: Real> Shape<'_, T> {
+    /// Pose at arc length `s ∈ [0, 1]` relative to the segment's base frame.
+    pub fn pose_at(&self, s: f64) -> Pose<T> {
+        let sr = T::from(s);
+        let (cx, cy, arc) = (self.plane_x, self.plane_y, self.arc);
+        match self.segment.parametrization {
+            Parametrization::Pcc => {
+                let theta = self.q[1];
+                let bend = theta * sr;
+                let (sinc, versine) = sinc_and_versine_of_angle(bend);
+                // (1 − cos θs)/θ = θ s² (1 − cos θs)/(θs)²; sin θs/θ = s sinc(θs).
+                let lateral = arc * theta * T::from(s * s) * versine;
                 Pose {
-                    rotation: rotation_about_planar_axis(wx, wy),
-                    position,
+                    rotation: rotation_about_planar_axis(-cy * bend, cx * bend, (sinc, versine)),
+                    position: Vector3::new(cx * lateral, cy * lateral, arc * sr * sinc),
+                }
+            }
+            Parametrization::DeltaPcc { .. } => {
+                let (wx, wy) = (-cy * sr, cx * sr);
+                let (sinc, versine) = sinc_and_versine_of_squared(wx * wx + wy * wy);
+                let lateral = arc * T::from(s * s) * versine;
+                Pose {
+                    rotation: rotation_about_planar_axis(wx, wy, (sinc, versine)),
+                    position: Vector3::new(cx * lateral, cy * lateral, arc * sr * sinc),
                 }
             }
             Parametrization::Poly { order } => {
-                let phi = q[0];
-                let thetas = &q[1..order + 2];
-                let elongation = q[order + 2];
-                let (sin_phi, cos_phi) = phi.sin_cos();
+                let thetas = &self.q[1..order + 2];
                 let alpha = poly_alpha(thetas, s);
                 // p(s) = (L + δL) ∫₀ˢ [cos φ sin α, sin φ sin α, cos α] dσ, Gauss–Legendre on [0, s].
+                let rule = &self.segment.tangent_rule;
                 let mut planar = T::from(0.0);
                 let mut axial = T::from(0.0);
-                for (&x, &wk) in self
-                    .tangent_rule
-                    .nodes()
-                    .iter()
-                    .zip(self.tangent_rule.weights())
-                {
+                for (&x, &wk) in rule.nodes().iter().zip(rule.weights()) {
                     let (sin_a, cos_a) = poly_alpha(thetas, s * x).sin_cos();
                     planar += sin_a * T::from(wk);
                     axial += cos_a * T::from(wk);
                 }
-                let scale = (T::from(self.length) + elongation) * sr;
-                let position = Vector3::new(
-                    cos_phi * planar * scale,
-                    sin_phi * planar * scale,
-                    axial * scale,
-                );
+                let scale = arc * sr;
                 Pose {
-                    rotation: rotation_about_planar_axis(-sin_phi * alpha, cos_phi * alpha),
-                    position,
+                    rotation: rotation_about_planar_axis(
+                        -cy * alpha,
+                        cx * alpha,
+                        sinc_and_versine_of_angle(alpha),
+                    ),
+                    position: Vector3::new(cx * planar * scale, cy * planar * scale, axial * scale),
                 }
             }
         }
