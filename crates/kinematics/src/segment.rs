@@ -256,4 +256,21 @@ mod tests {
             assert!((pose.rotation - Matrix3::identity()).norm() < 1e-15);
         }
     }
+
+    #[test]
+    fn backbone_runs_base_to_tip_along_the_arc() {
+        use crate::Chain;
+        let chain = Chain::new(vec![
+            Segment::new(Parametrization::Pcc, 0.3),
+            Segment::new(Parametrization::DeltaPcc { d_delta: 1.0 }, 0.2),
+        ]);
+        let q = [0.4, 1.1, 0.0, 0.3, -0.2, 0.0];
+        let line = chain.backbone(&q, 50);
+        assert_eq!(line.len(), 101);
+        assert_eq!(line[0], Vector3::zeros());
+        assert!((line[100] - chain.tip_pose(&q).position).norm() < 1e-15);
+        // Unstretched: the polyline's length tends to the rest length 0.5 m from below.
+        let length: f64 = line.windows(2).map(|p| (p[1] - p[0]).norm()).sum();
+        assert!(length < 0.5 && length > 0.5 - 1e-4, "{length}");
+    }
 }
