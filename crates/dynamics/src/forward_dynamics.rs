@@ -54,6 +54,20 @@ pub fn forward_dynamics<'a, T: Real>(
     u: &[T],
     external: Option<&TipWrench<T>>,
 ) -> Result<&'a DVector<T>, DynamicsError> {
+    forward_dynamics_forced(model, data, q, qdot, u, external, None)
+}
+
+/// [`forward_dynamics`] with an extra generalised force `ξ` (n entries, e.g. actuator noise or
+/// model artefacts, paper eq. 3): `q̈ = M⁻¹ (A u + Jᵀ τ_ext + ξ − n)`.
+pub fn forward_dynamics_forced<'a, T: Real>(
+    model: &Model,
+    data: &'a mut Data<T>,
+    q: &[T],
+    qdot: &[T],
+    u: &[T],
+    external: Option<&TipWrench<T>>,
+    generalized: Option<&[T]>,
+) -> Result<&'a DVector<T>, DynamicsError> {
     if u.len() != model.inputs() {
         return Err(DynamicsError::InputLength {
             got: u.len(),
@@ -71,6 +85,11 @@ pub fn forward_dynamics<'a, T: Real>(
             v += data.actuation[(r, j)] * uj;
         }
         data.force[r] = v;
+    }
+    if let Some(xi) = generalized {
+        for (f, &x) in data.force.iter_mut().zip(xi) {
+            *f += x;
+        }
     }
     if let Some(w) = external {
         let tip = &data.frames.frames()[model.tip_frame];

@@ -42,7 +42,9 @@ mod model;
 pub use bias::{bias, gravity_force};
 pub use christoffel::{coriolis_matrix, mass_matrix_gradient, mass_matrix_rate};
 pub use energy::{Energy, elastic_energy, energy, gravity_energy};
-pub use forward_dynamics::{DynamicsError, TipWrench, actuation_matrix, forward_dynamics};
+pub use forward_dynamics::{
+    DynamicsError, TipWrench, actuation_matrix, forward_dynamics, forward_dynamics_forced,
+};
 pub use linalg::NotPositiveDefinite;
 pub use mass_matrix::mass_matrix;
 pub use model::{

@@ -1,0 +1,194 @@
+//! The simulated robot (the twin): the true plant, how the controller's input reaches the
+//! actuators, and everything in which the true plant differs from the learning model.
+
+use actuation::TensionLimits;
+use dynamics::{Model, Payload};
+use kinematics::{OutputMap, Parametrization, Real};
+use nalgebra::{DMatrix, Vector3};
+
+/// How the controller's input `v` becomes actuator inputs `u`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InputMap {
+    /// `u = v` (direct actuation, e.g. the 2PCC's `A = [I₃, I₃]ᵀ`).
+    Direct,
+    /// `u = clamp(ū 1 + P v, u_min, u_max)`: tendon tensions from `v = [τx, τy, fz]` with the
+    /// geometric `P = W⁺` and a uniform pre-tension `ū` (N). Pre-tension adds `fz = −m ū`
+    /// (tendons only pull), which the learning absorbs like any other repeatable force.
+    Tendons {
+        /// `P` (m × 3).
+        p: DMatrix<f64>,
+        /// Pre-tension `ū` (N).
+        pretension: f64,
+        /// Bounds on every tension (N).
+        limits: TensionLimits,
+    },
+}
+
+impl InputMap {
+    /// Controller input dimension `p` for `m` actuators.
+    pub fn controls(&self, actuators: usize) -> usize {
+        match self {
+            InputMap::Direct => actuators,
+            InputMap::Tendons { p, .. } => p.ncols(),
+        }
+    }
+
+    /// Writes `u(v)` into `u` and returns whether any actuator was saturated.
+    pub fn apply<T: Real>(&self, v: &[T], u: &mut [T]) -> bool {
+        match self {
+            InputMap::Direct => {
+                u.copy_from_slice(v);
+                false
+            }
+            InputMap::Tendons {
+                p,
+                pretension,
+                limits,
+            } => {
+                let mut saturated = false;
+                for (j, uj) in u.iter_mut().enumerate() {
+                    let mut x = T::from(*pretension);
+                    for (k, &vk) in v.iter().enumerate() {
+                        x += vk * T::from(p[(j, k)]);
+                    }
+                    *uj = if x.re() < limits.min {
+                        saturated = true;
+                        T::from(limits.min)
+                    } else if x.re() > limits.max {
+                        saturated = true;
+                        T::from(limits.max)
+                    } else {
+                        x
+                    };
+                }
+                saturated
+            }
+        }
+    }
+
+    /// The actuator inputs for `v = 0`, the pre-tension `ū 1` (zero for direct actuation).
+    pub fn offset(&self, actuators: usize) -> Vec<f64> {
+        match self {
+            InputMap::Direct => vec![0.0; actuators],
+            InputMap::Tendons { pretension, .. } => vec![*pretension; actuators],
+        }
+    }
+
+    /// The linear part `∂u/∂v` (m × p) away from saturation.
+    pub fn gain(&self, actuators: usize) -> DMatrix<f64> {
+        match self {
+            InputMap::Direct => DMatrix::identity(actuators, actuators),
+            InputMap::Tendons { p, .. } => p.clone(),
+        }
+    }
+}
+
+/// A push on the robot's tip during chosen iterations (an operator's hit): force (N, base
+/// frame) over `[start, end)` (s). A short window makes it an impulse of `force · (end − start)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hit {
+    /// Iterations (0-based) in which the hit happens.
+    pub iterations: Vec<usize>,
+    /// Start time (s).
+    pub start: f64,
+    /// End time (s).
+    pub end: f64,
+    /// Force at the tip (N, base frame).
+    pub force: Vector3<f64>,
+}
+
+/// Where the true plant departs from the learning model (all optional).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlantDifferences {
+    /// Payloads only the true plant carries (e.g. the unmodelled 200 g load).
+    pub extra_payloads: Vec<Payload>,
+    /// Tip hits.
+    pub hits: Vec<Hit>,
+    /// Standard deviation of the measurement noise added to `y` and `ẏ` (output units).
+    pub measurement_noise: f64,
+    /// Standard deviation of the actuator noise `ξ`, a generalised force held over each
+    /// sample period (N·m or N per coordinate).
+    pub actuator_noise: f64,
+    /// Added to the initial configuration of every trial.
+    pub initial_error: Vec<f64>,
+    /// Seed of every random draw; a trial's draws depend on (seed, iteration) only.
+    pub seed: u64,
+}
+
+/// Integration method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Integrator {
+    /// diffsol's variable-order BDF with error control and the Jacobian by autodiff (default).
+    Bdf {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
+    /// Classical fixed-step Runge–Kutta 4, for comparison (needs `dt ≲ 1e-4 s` here).
+    Rk4 {
+        /// Step (s).
+        dt: f64,
+    },
+}
+
+impl Default for Integrator {
+    fn default() -> Self {
+        Integrator::Bdf {
+            rtol: 1e-6,
+            atol: 1e-8,
+        }
+    }
+}
+
+/// Sampling and safety limits of a trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimSettings {
+    /// Control period: states are recorded and inputs given every `sample_period` (s).
+    pub sample_period: f64,
+    /// The integrator.
+    pub integrator: Integrator,
+    /// A trial stops with an error after this many internal steps (never hangs).
+    pub max_steps: usize,
+    /// A `Pcc` bend `|θ|` below this (rad) ends the trial: the model is singular at 0.
+    pub pcc_min_bend: f64,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            sample_period: 0.01,
+            integrator: Integrator::default(),
+            max_steps: 200_000,
+            pcc_min_bend: 1e-4,
+        }
+    }
+}
+
+/// The simulated robot: true dynamics, output, input map and differences.
+#[derive(Debug, Clone)]
+pub struct Twin {
+    /// The true plant (the learning model plus `differences.extra_payloads`).
+    pub model: Model,
+    /// `y = h(q)`.
+    pub output: OutputMap,
+    /// `v → u`.
+    pub inputs: InputMap,
+    /// What differs from the learning model.
+    pub differences: PlantDifferences,
+    /// Sampling, integrator, limits.
+    pub settings: SimSettings,
+    /// Initial configuration (before `initial_error`); trials start at rest.
+    pub initial_q: Vec<f64>,
+}
+
+impl Twin {
+    /// Indices `(segment, coordinate of θ)` of every `Pcc` bend, for the singularity check.
+    pub(crate) fn pcc_bends(&self) -> Vec<(usize, usize)> {
+        let chain = self.model.chain();
+        (0..chain.segments().len())
+            .filter(|&i| chain.segments()[i].parametrization() == Parametrization::Pcc)
+            .map(|i| (i, chain.coordinates(i).start + 1))
+            .collect()
+    }
+}
