@@ -18,6 +18,8 @@
 
 mod report;
 mod robot_file;
+mod twin_plant;
 
 pub use report::{EnergyReport, ModelReport, ReportError, evaluate};
 pub use robot_file::{Robot, RobotFileError, RobotSpec, coordinate_names, load_robot, parse_robot};
+pub use twin_plant::TwinPlant;

@@ -1,0 +1,332 @@
+//! The learning law (model-spec §6, paper eq. 24 read as `Υ` on the whole correction):
+//! `u_{j+1} = u_j + Υ_j [w (ÿ_d − ŷ̈_j) + K_V ė_j + K_P e_j]`,
+//! `ŷ̈_j = ∂h(q_j) M⁻¹(q_j) (A(q_j) u_j − n(q_j, q̇_j)) + ∂̇h q̇_j`, evaluated on recorded trial j.
+//!
+//! `u` here is the controller input (`v` for tendon robots, `u = ū + P v`), so the model's
+//! actuation is `A(q) P` with the constant pre-tension force `A(q) ū` folded into the bias.
+
+use crate::plant::TrialData;
+use crate::reference::Reference;
+use dynamics::{Data, DynamicsError, Model, forward_dynamics};
+use kinematics::OutputMap;
+use nalgebra::{DMatrix, DVector};
+
+/// The model the learning uses (it may differ from the true plant).
+#[derive(Debug, Clone)]
+pub struct LearningModel {
+    /// Dynamics (without any load the learning does not know about).
+    pub model: Model,
+    /// `y = h(q)`.
+    pub output: OutputMap,
+    /// `∂u/∂v` (m × p): `P` for tendons, `I` for direct actuation.
+    pub input_gain: DMatrix<f64>,
+    /// `u` at `v = 0` (m): the pre-tension.
+    pub input_offset: DVector<f64>,
+}
+
+/// The learning gain `Υ` (p × p).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LearningGain {
+    /// Eq. (34): `Υ = ζ (∂h A / b_M)⁺`, `b_M` given or `λ_max(M)` on the desired trajectory.
+    Paper {
+        /// `ζ ∈ (0, 1)`.
+        zeta: f64,
+        /// `b_M`; `None` computes it.
+        inertia_bound: Option<f64>,
+    },
+    /// `Υ = ζ (∂h M⁻¹ A)⁺` on the recorded trial: eq. (27) holds with `σ̄ = 1 − ζ`.
+    ModelInverse {
+        /// `ζ ∈ (0, 1)`.
+        zeta: f64,
+    },
+    /// `Υ = I` (the authors' hardware code).
+    Identity,
+}
+
+/// Where the `K_P e + K_V ė` terms enter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FeedbackTerms {
+    /// Through `Υ`, as the paper writes it.
+    ThroughGain,
+    /// Added directly (the split gain of model-spec §6).
+    Direct,
+}
+
+/// The whole update law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearningLaw {
+    /// `Υ`.
+    pub gain: LearningGain,
+    /// `K_P`.
+    pub kp: f64,
+    /// `K_V`.
+    pub kv: f64,
+    /// Weight `w` on the acceleration term (1 reproduces the paper, 0 drops it).
+    pub acceleration_weight: f64,
+    /// How `K_P e + K_V ė` enter.
+    pub feedback_terms: FeedbackTerms,
+}
+
+/// Why an update could not be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LawError {
+    /// The dynamics failed on a recorded or desired state.
+    #[error("sample {sample} (t = {time:.3} s): {source}")]
+    Dynamics {
+        /// Sample index.
+        sample: usize,
+        /// Time (s).
+        time: f64,
+        /// Cause.
+        source: DynamicsError,
+    },
+    /// A pseudo-inverse or solve had nothing to invert.
+    #[error("sample {sample}: {what} is singular")]
+    Singular {
+        /// Sample index.
+        sample: usize,
+        /// Which matrix.
+        what: &'static str,
+    },
+    /// The model-based guess needs an invertible linear output map (Assumption 2).
+    #[error("the model-based initial guess needs a linear output map (Sum, Identity, Linear)")]
+    NonlinearOutput,
+    /// Lengths do not match.
+    #[error("{0}")]
+    Shape(String),
+}
+
+/// Model quantities at one state `(q, q̇)`.
+struct Local {
+    /// `∂_q h` (p × n).
+    dh: DMatrix<f64>,
+    /// `M⁻¹ A P` (n × p).
+    minv_a: DMatrix<f64>,
+    /// `q̈` at `v = 0`: `M⁻¹ (A ū − n)`.
+    free_acceleration: DVector<f64>,
+    /// `∂̇_q h q̇` (p).
+    curvature: DVector<f64>,
+    /// `M` and `A P`, for the model-based guess.
+    mass: DMatrix<f64>,
+    actuation: DMatrix<f64>,
+    bias_less_offset: DVector<f64>,
+}
+
+impl LearningModel {
+    /// Controller input dimension `p`.
+    pub fn controls(&self) -> usize {
+        self.input_gain.ncols()
+    }
+
+    fn local(
+        &self,
+        data: &mut Data<f64>,
+        q: &[f64],
+        qdot: &[f64],
+        sample: usize,
+        time: f64,
+    ) -> Result<Local, LawError> {
+        let offset: Vec<f64> = self.input_offset.iter().copied().collect();
+        let free_acceleration = forward_dynamics(&self.model, data, q, qdot, &offset, None)
+            .map_err(|source| LawError::Dynamics {
+                sample,
+                time,
+                source,
+            })?
+            .clone();
+        let mass = data.mass_matrix.clone();
+        let bias_less_offset = &data.bias - &data.actuation * &self.input_offset;
+        let actuation = &data.actuation * &self.input_gain;
+        let chol = mass
+            .clone()
+            .cholesky()
+            .ok_or(LawError::Singular { sample, what: "M" })?;
+        let minv_a = chol.solve(&actuation);
+        let chain = self.model.chain();
+        Ok(Local {
+            dh: self.output.jacobian(chain, q),
+            minv_a,
+            free_acceleration,
+            curvature: self.output.velocity_product(chain, q, qdot),
+            mass,
+            actuation,
+            bias_less_offset,
+        })
+    }
+
+    /// The largest eigenvalue of `M` over the given configurations (an estimate of `b_M`).
+    pub fn inertia_bound(&self, configurations: &[DVector<f64>]) -> f64 {
+        let mut data = Data::<f64>::new(&self.model);
+        configurations
+            .iter()
+            .map(|q| {
+                dynamics::mass_matrix(&self.model, &mut data, q.as_slice())
+                    .clone()
+                    .symmetric_eigenvalues()
+                    .max()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The desired configuration from the desired output by the minimum-norm inverse of a
+    /// linear `h` (Assumption 2): `q_d = C⁺ y_d` (for `Sum`, the output split evenly).
+    pub fn desired_configurations(
+        &self,
+        reference: &Reference,
+    ) -> Result<[Vec<DVector<f64>>; 3], LawError> {
+        if matches!(self.output, OutputMap::TipPosition) {
+            return Err(LawError::NonlinearOutput);
+        }
+        let n = self.model.dof();
+        let c = self.output.jacobian(self.model.chain(), &vec![0.0; n]);
+        let pinv = pinv(&c, 0, "output map")?;
+        let map = |v: &[DVector<f64>]| v.iter().map(|y| &pinv * y).collect::<Vec<_>>();
+        Ok([
+            map(&reference.y),
+            map(&reference.ydot),
+            map(&reference.yddot),
+        ])
+    }
+}
+
+/// `(Υ ∂h M⁻¹ A)`-related quantities of one update, per sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Update {
+    /// `u_{j+1}` at every sample.
+    pub input: Vec<DVector<f64>>,
+    /// `σ̄_j = sup_t ‖I − w Υ_j ∂h M⁻¹ A‖₂` (eq. 27 for w = 1).
+    pub contraction: f64,
+}
+
+/// `m⁺`: the inverse of a square regular matrix by LU, `(mᵀm)⁻¹mᵀ` of a full-column-rank tall
+/// one by QR, SVD otherwise. (nalgebra's SVD pseudo-inverse loses accuracy when singular values
+/// nearly coincide, as the two bending ones of a symmetric segment do.)
+fn pinv(m: &DMatrix<f64>, sample: usize, what: &'static str) -> Result<DMatrix<f64>, LawError> {
+    let (rows, cols) = m.shape();
+    if rows == cols {
+        if let Some(inv) = m.clone().try_inverse() {
+            return Ok(inv);
+        }
+    } else if rows > cols {
+        let qr = m.clone().qr();
+        let r = qr.r();
+        if (0..cols).all(|i| r[(i, i)].abs() > 1e-12 * r.amax())
+            && let Some(r_inv) = r.try_inverse()
+        {
+            return Ok(r_inv * qr.q().transpose());
+        }
+    }
+    if rows < cols
+        && let Ok(t) = pinv(&m.transpose(), sample, what)
+    {
+        return Ok(t.transpose());
+    }
+    m.clone()
+        .pseudo_inverse(1e-12)
+        .map_err(|_| LawError::Singular { sample, what })
+}
+
+impl LearningLaw {
+    /// `u_{j+1}` from `u_j` (the feedforward input of trial j) and the record of trial j.
+    pub fn update(
+        &self,
+        model: &LearningModel,
+        reference: &Reference,
+        input: &[DVector<f64>],
+        trial: &TrialData,
+        inertia_bound: f64,
+    ) -> Result<Update, LawError> {
+        let samples = reference.len();
+        if input.len() != samples || trial.q.len() != samples {
+            return Err(LawError::Shape(format!(
+                "reference has {samples} samples, input {} and trial {}",
+                input.len(),
+                trial.q.len()
+            )));
+        }
+        let p = model.controls();
+        let mut data = Data::<f64>::new(&model.model);
+        let mut next = Vec::with_capacity(samples);
+        let mut contraction = 0.0f64;
+        let identity = DMatrix::<f64>::identity(p, p);
+        for k in 0..samples {
+            let time = reference.time[k];
+            let local = model.local(
+                &mut data,
+                trial.q[k].as_slice(),
+                trial.qdot[k].as_slice(),
+                k,
+                time,
+            )?;
+            let plant_gain = &local.dh * &local.minv_a; // ∂h M⁻¹ A (p × p)
+            let upsilon = match self.gain {
+                LearningGain::Paper { zeta, .. } => {
+                    pinv(
+                        &(&local.dh * &local.actuation / inertia_bound),
+                        k,
+                        "∂h A / b_M",
+                    )? * zeta
+                }
+                LearningGain::ModelInverse { zeta } => pinv(&plant_gain, k, "∂h M⁻¹ A")? * zeta,
+                LearningGain::Identity => identity.clone(),
+            };
+            let predicted = &local.dh * (&local.free_acceleration + &local.minv_a * &input[k])
+                + &local.curvature;
+            let acceleration = (&reference.yddot[k] - predicted) * self.acceleration_weight;
+            let e = &reference.y[k] - &trial.y[k];
+            let edot = &reference.ydot[k] - &trial.ydot[k];
+            let feedback = e * self.kp + edot * self.kv;
+            let correction = match self.feedback_terms {
+                FeedbackTerms::ThroughGain => &upsilon * (acceleration + feedback),
+                FeedbackTerms::Direct => &upsilon * acceleration + feedback,
+            };
+            let sigma = (&identity - &upsilon * &plant_gain * self.acceleration_weight)
+                .singular_values()
+                .max();
+            contraction = contraction.max(sigma);
+            next.push(&input[k] + correction);
+        }
+        Ok(Update {
+            input: next,
+            contraction,
+        })
+    }
+}
+
+/// The first input `u_0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InitialGuess {
+    /// `u_0 ≡ 0`.
+    Zero,
+    /// Eq. (25) with `q̈_d`: `u_0 = (A P)⁺(q_d) (M(q_d) q̈_d + n(q_d, q̇_d) − A ū)`.
+    ModelBased,
+}
+
+/// `u_0` for the reference.
+pub fn initial_guess(
+    guess: InitialGuess,
+    model: &LearningModel,
+    reference: &Reference,
+) -> Result<Vec<DVector<f64>>, LawError> {
+    let p = model.controls();
+    match guess {
+        InitialGuess::Zero => Ok(vec![DVector::zeros(p); reference.len()]),
+        InitialGuess::ModelBased => {
+            let [qd, qdd, qddd] = model.desired_configurations(reference)?;
+            let mut data = Data::<f64>::new(&model.model);
+            let mut out = Vec::with_capacity(reference.len());
+            for k in 0..reference.len() {
+                let local = model.local(
+                    &mut data,
+                    qd[k].as_slice(),
+                    qdd[k].as_slice(),
+                    k,
+                    reference.time[k],
+                )?;
+                let needed = &local.mass * &qddd[k] + &local.bias_less_offset;
+                out.push(pinv(&local.actuation, k, "A P")? * needed);
+            }
+            Ok(out)
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! Algorithm 1: trial, measure, update, until the error is small enough or the budget is spent.
+
+use crate::law::{LawError, LearningLaw, LearningModel};
+use crate::metrics::{ErrorMetrics, error_metrics, tracking_error};
+use crate::plant::{PdGains, Plant, PlantError, TrialData};
+use crate::qfilter::QFilter;
+use crate::reference::Reference;
+use nalgebra::DVector;
+
+/// When Algorithm 1 stops (the paper's "or j ≥ max_iter" is read as "and j < max_iter").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopRule {
+    /// Stop once the measure is below this.
+    pub tolerance: f64,
+    /// Which measure: RMS (the paper's tracking tasks) or the final-time error (Regulation).
+    pub measure: StopMeasure,
+    /// At most this many trials.
+    pub max_iterations: usize,
+}
+
+/// The error measure a stop rule compares with its tolerance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopMeasure {
+    /// `RMS_j`.
+    Rms,
+    /// `‖e_j(t_f)‖`.
+    FinalError,
+}
+
+/// What one iteration did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationReport {
+    /// Iteration index `j`.
+    pub iteration: usize,
+    /// Error metrics of trial j.
+    pub metrics: ErrorMetrics,
+    /// `σ̄_j` of the update computed from trial j (`None` on the last trial).
+    pub contraction: Option<f64>,
+    /// Samples at which an actuator saturated.
+    pub saturated_samples: usize,
+}
+
+/// How a learning run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearningOutcome {
+    /// One report per trial.
+    pub iterations: Vec<IterationReport>,
+    /// Whether the stop rule's tolerance was met.
+    pub converged: bool,
+    /// The input of the last trial.
+    pub final_input: Vec<DVector<f64>>,
+}
+
+/// Why learning stopped before its rule said so.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    /// A trial failed.
+    #[error("iteration {iteration}: trial failed: {source}")]
+    Plant {
+        /// Iteration.
+        iteration: usize,
+        /// Cause.
+        source: PlantError,
+    },
+    /// The update failed.
+    #[error("iteration {iteration}: update failed: {source}")]
+    Law {
+        /// Iteration.
+        iteration: usize,
+        /// Cause.
+        source: LawError,
+    },
+    /// The learned input is no longer finite (learning diverged).
+    #[error(
+        "iteration {iteration}: the learned input is no longer finite (learning diverged; contraction factor {contraction:.3e})"
+    )]
+    Diverged {
+        /// Iteration.
+        iteration: usize,
+        /// `σ̄` of the failing update.
+        contraction: f64,
+    },
+    /// The observer (e.g. the writer of results) failed.
+    #[error("iteration {iteration}: {message}")]
+    Observer {
+        /// Iteration.
+        iteration: usize,
+        /// Its message.
+        message: String,
+    },
+}
+
+/// Everything Algorithm 1 needs besides the plant.
+#[derive(Debug, Clone)]
+pub struct Learner {
+    /// The model used by the law.
+    pub model: LearningModel,
+    /// The update law.
+    pub law: LearningLaw,
+    /// The desired output.
+    pub reference: Reference,
+    /// Stopping.
+    pub stop: StopRule,
+    /// Optional Q-filter on the learned input.
+    pub q_filter: Option<QFilter>,
+    /// λ of the λ-norm (1/s).
+    pub lambda: f64,
+    /// `b_M` for the paper's gain.
+    pub inertia_bound: f64,
+}
+
+impl Learner {
+    /// Runs Algorithm 1 from `u_0`. `observe` sees every trial as soon as it is measured
+    /// (write results there, incrementally); returning `Err` stops the run.
+    pub fn run<P: Plant>(
+        &self,
+        plant: &mut P,
+        initial_input: Vec<DVector<f64>>,
+        mut observe: impl FnMut(&IterationReport, &TrialData, &[DVector<f64>]) -> Result<(), String>,
+    ) -> Result<LearningOutcome, LearnError> {
+        let mut input = initial_input;
+        let mut iterations = Vec::new();
+        let mut converged = false;
+        for j in 0..self.stop.max_iterations.max(1) {
+            let trial = plant
+                .trial(j, &input, None)
+                .map_err(|source| LearnError::Plant {
+                    iteration: j,
+                    source,
+                })?;
+            let error = tracking_error(&self.reference, &trial);
+            let metrics = error_metrics(&self.reference.time, &error, self.lambda);
+            let measure = match self.stop.measure {
+                StopMeasure::Rms => metrics.rms,
+                StopMeasure::FinalError => metrics.final_error,
+            };
+            converged = measure < self.stop.tolerance;
+            let last = converged || j + 1 >= self.stop.max_iterations;
+            let update = if last {
+                None
+            } else {
+                let u = self.law.update(
+                    &self.model,
+                    &self.reference,
+                    &input,
+                    &trial,
+                    self.inertia_bound,
+                );
+                Some(u.map_err(|source| LearnError::Law {
+                    iteration: j,
+                    source,
+                })?)
+            };
+            let report = IterationReport {
+                iteration: j,
+                metrics,
+                contraction: update.as_ref().map(|u| u.contraction),
+                saturated_samples: trial.saturated_samples,
+            };
+            observe(&report, &trial, &input).map_err(|message| LearnError::Observer {
+                iteration: j,
+                message,
+            })?;
+            iterations.push(report);
+            let Some(update) = update else { break };
+            let next = match &self.q_filter {
+                Some(q) => q.apply(&update.input),
+                None => update.input,
+            };
+            if next.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
+                return Err(LearnError::Diverged {
+                    iteration: j,
+                    contraction: update.contraction,
+                });
+            }
+            input = next;
+        }
+        Ok(LearningOutcome {
+            iterations,
+            converged,
+            final_input: input,
+        })
+    }
+
+    /// One trial under PD output feedback from a zero feedforward input (the baseline).
+    pub fn pd_baseline<P: Plant>(
+        &self,
+        plant: &mut P,
+        gains: PdGains,
+    ) -> Result<(ErrorMetrics, TrialData), LearnError> {
+        let zero = vec![DVector::zeros(self.model.controls()); self.reference.len()];
+        let trial = plant
+            .trial(0, &zero, Some(gains))
+            .map_err(|source| LearnError::Plant {
+                iteration: 0,
+                source,
+            })?;
+        let error = tracking_error(&self.reference, &trial);
+        Ok((
+            error_metrics(&self.reference.time, &error, self.lambda),
+            trial,
+        ))
+    }
+}

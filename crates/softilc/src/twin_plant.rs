@@ -1,0 +1,42 @@
+//! The simulated twin as an ILC plant: where the simulator and the learning meet.
+
+use ilc::{PdGains, Plant, PlantError, TrialData};
+use nalgebra::DVector;
+use sim::{Feedback, Trajectory, Twin};
+
+/// A [`Twin`] tracking `reference`, seen by the learning as a [`Plant`].
+#[derive(Debug, Clone)]
+pub struct TwinPlant {
+    /// The simulated robot.
+    pub twin: Twin,
+    /// The task's reference (used by PD feedback).
+    pub reference: Trajectory,
+}
+
+impl Plant for TwinPlant {
+    fn trial(
+        &mut self,
+        iteration: usize,
+        feedforward: &[DVector<f64>],
+        feedback: Option<PdGains>,
+    ) -> Result<TrialData, PlantError> {
+        let fb = feedback.map(|g| Feedback {
+            reference: self.reference.clone(),
+            kp: g.kp,
+            kv: g.kv,
+        });
+        let r = self
+            .twin
+            .run_trial(iteration, feedforward, fb.as_ref())
+            .map_err(|e| PlantError(e.to_string()))?;
+        Ok(TrialData {
+            saturated_samples: r.saturated.iter().filter(|&&s| s).count(),
+            time: r.time,
+            q: r.q,
+            qdot: r.qdot,
+            y: r.y,
+            ydot: r.ydot,
+            input: r.v,
+        })
+    }
+}

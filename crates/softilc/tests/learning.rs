@@ -1,0 +1,169 @@
+//! Learning on the rig's ΔPCC twin (Track task): the findings the ILC starts from.
+
+use ilc::{
+    FeedbackTerms, InitialGuess, Learner, LearningGain, LearningLaw, LearningModel, Reference,
+    StopMeasure, StopRule, initial_guess,
+};
+use nalgebra::{DMatrix, DVector};
+use sim::{InputMap, PlantDifferences, SimSettings, Trajectory, Twin};
+use softilc::{TwinPlant, load_robot};
+use std::path::PathBuf;
+
+/// The rig twin with `A = I` on `v` (direct actuation of the three coordinates).
+fn rig_direct() -> dynamics::Model {
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/robots/rig-delta-pcc.ron");
+    let robot = load_robot(&path).expect("shipped robot");
+    let m = &robot.model;
+    dynamics::Model::new(
+        m.segments().to_vec(),
+        vec![],
+        m.gravity(),
+        Some(actuation::Actuation::Direct(DMatrix::identity(3, 3))),
+        8,
+    )
+    .expect("valid")
+}
+
+fn track() -> Trajectory {
+    Trajectory::MinimumJerk {
+        from: DVector::from_vec(vec![-0.05, 0.01, 0.0]),
+        to: DVector::from_vec(vec![0.15, 0.2, -5e-3]),
+        duration: 5.0,
+    }
+}
+
+fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
+    let model = rig_direct();
+    let settings = SimSettings::default();
+    let traj = track();
+    let samples = (traj.duration() / settings.sample_period).round() as usize + 1;
+    let reference = Reference::sample(samples, settings.sample_period, |t| traj.sample(t));
+    let learning = LearningModel {
+        model: model.clone(),
+        output: kinematics::OutputMap::Identity,
+        input_gain: DMatrix::identity(3, 3),
+        input_offset: DVector::zeros(3),
+    };
+    let qd: Vec<DVector<f64>> = reference.y.clone();
+    let inertia_bound = learning.inertia_bound(&qd);
+    let learner = Learner {
+        model: learning,
+        law,
+        reference,
+        stop: StopRule {
+            tolerance: 1e-4,
+            measure: StopMeasure::Rms,
+            max_iterations,
+        },
+        q_filter: None,
+        lambda: 1.0,
+        inertia_bound,
+    };
+    let twin = Twin {
+        model,
+        output: kinematics::OutputMap::Identity,
+        inputs: InputMap::Direct,
+        differences: PlantDifferences::default(),
+        settings,
+        initial_q: traj.start().iter().copied().collect(),
+    };
+    (
+        learner,
+        TwinPlant {
+            twin,
+            reference: traj,
+        },
+    )
+}
+
+#[test]
+fn position_and_velocity_terms_learn_monotonically() {
+    let law = LearningLaw {
+        gain: LearningGain::Identity,
+        kp: 10.0,
+        kv: 0.5,
+        acceleration_weight: 0.0,
+        feedback_terms: FeedbackTerms::Direct,
+    };
+    let (learner, mut plant) = setup(law, 6);
+    let u0 = initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
+    let out = learner
+        .run(&mut plant, u0, |_, _, _| Ok(()))
+        .expect("learns");
+    let rms: Vec<f64> = out.iterations.iter().map(|r| r.metrics.rms).collect();
+    assert!(rms.windows(2).all(|w| w[1] < w[0]), "monotone: {rms:?}");
+    assert!(rms[5] < 0.1 * rms[0], "{rms:?}");
+    // The finding this starts from: 0.155 at j = 0, 0.028 at j = 1 (RK4 twin).
+    assert!(
+        (rms[0] - 0.155).abs() < 0.01 && (rms[1] - 0.028).abs() < 0.005,
+        "{rms:?}"
+    );
+}
+
+#[test]
+fn model_inverse_gain_meets_the_contraction_condition_and_the_papers_does_not() {
+    let mi = LearningLaw {
+        gain: LearningGain::ModelInverse { zeta: 0.5 },
+        kp: 25.0,
+        kv: 1.0,
+        acceleration_weight: 1.0,
+        feedback_terms: FeedbackTerms::ThroughGain,
+    };
+    let (learner, mut plant) = setup(mi, 2);
+    let u0 = initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
+    let out = learner
+        .run(&mut plant, u0.clone(), |_, _, _| Ok(()))
+        .expect("runs");
+    let sigma = out.iterations[0].contraction.expect("updated");
+    assert!(
+        (sigma - 0.5).abs() < 1e-9,
+        "σ̄ = 1 − ζ for the nominal model, got {sigma}"
+    );
+
+    let paper = LearningLaw {
+        gain: LearningGain::Paper {
+            zeta: 0.5,
+            inertia_bound: None,
+        },
+        ..mi
+    };
+    let (learner, mut plant) = setup(paper, 2);
+    let out = learner.run(&mut plant, u0, |_, _, _| Ok(())).expect("runs");
+    let sigma = out.iterations[0].contraction.expect("updated");
+    assert!(
+        sigma > 100.0,
+        "eq. (34) with b_M = λ_max(M) violates eq. (27): σ̄ = {sigma}"
+    );
+}
+
+#[test]
+fn model_based_initial_guess_lowers_the_first_error() {
+    let law = LearningLaw {
+        gain: LearningGain::Identity,
+        kp: 10.0,
+        kv: 0.5,
+        acceleration_weight: 0.0,
+        feedback_terms: FeedbackTerms::Direct,
+    };
+    let (learner, mut plant) = setup(law, 1);
+    let zero = initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
+    let mb = initial_guess(InitialGuess::ModelBased, &learner.model, &learner.reference)
+        .expect("model based");
+    let rms_zero = learner
+        .run(&mut plant, zero, |_, _, _| Ok(()))
+        .expect("runs")
+        .iterations[0]
+        .metrics
+        .rms;
+    let rms_mb = learner
+        .run(&mut plant, mb, |_, _, _| Ok(()))
+        .expect("runs")
+        .iterations[0]
+        .metrics
+        .rms;
+    assert!(
+        rms_mb < 0.2 * rms_zero,
+        "model-based {rms_mb} vs zero {rms_zero}"
+    );
+}
