@@ -18,8 +18,12 @@
 
 mod report;
 mod robot_file;
+mod run;
+mod scenario;
 mod twin_plant;
 
 pub use report::{EnergyReport, ModelReport, ReportError, evaluate};
 pub use robot_file::{Robot, RobotFileError, RobotSpec, coordinate_names, load_robot, parse_robot};
+pub use run::{BaselineSummary, IterationSummary, RunOptions, RunSummary, Summary, run_scenario};
+pub use scenario::{Scenario, ScenarioError, ScenarioSpec, load_scenario};
 pub use twin_plant::TwinPlant;

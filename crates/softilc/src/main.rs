@@ -41,6 +41,17 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run a scenario (RON) on its simulated twin: learning runs, PD baseline, results in --out.
+    Run {
+        /// Scenario file, e.g. scenarios/disturbance.ron.
+        scenario: PathBuf,
+        /// Output folder (summary.json, traces/).
+        #[arg(long)]
+        out: PathBuf,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -62,6 +73,35 @@ fn run(cli: Cli) -> Result<()> {
                 );
             } else {
                 print!("{}", report.to_text());
+            }
+        }
+        Command::Run {
+            scenario,
+            out,
+            quiet,
+        } => {
+            let scenario = softilc::load_scenario(&scenario)?;
+            let summary = softilc::run_scenario(
+                &scenario,
+                &softilc::RunOptions {
+                    out: out.clone(),
+                    quiet,
+                },
+            )?;
+            if !quiet {
+                let last = summary.per_iteration.last().map_or(f64::NAN, |r| r.rms);
+                eprintln!(
+                    "{}: {} after {} iterations (RMS {:.5}); results in {}",
+                    summary.scenario,
+                    if summary.converged {
+                        "converged"
+                    } else {
+                        "not converged"
+                    },
+                    summary.iterations,
+                    last,
+                    out.display()
+                );
             }
         }
     }

@@ -1,0 +1,652 @@
+//! Scenario files: a robot, how the true plant differs, the reference, the controller, the
+//! stopping rule and the baseline (schema in `docs/scenarios.md`).
+
+use crate::robot_file::{Robot, RobotFileError, load_robot};
+use actuation::{Actuation, TensionLimits};
+use dynamics::Payload;
+use ilc::{
+    FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, PdGains, StopMeasure,
+    StopRule,
+};
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde::Deserialize;
+use sim::{Hit, InputMap, Integrator, PlantDifferences, SimSettings, Trajectory, Twin};
+use std::path::{Path, PathBuf};
+
+/// A scenario file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Scenario")]
+pub struct ScenarioSpec {
+    /// Scenario name (the file is named after it).
+    pub name: String,
+    /// What the paper case is, in a line.
+    #[serde(default)]
+    pub description: String,
+    /// Robot file, relative to the scenario file.
+    pub robot: String,
+    /// Differences of the true plant.
+    #[serde(default)]
+    pub plant: PlantSpec,
+    /// The desired output.
+    pub reference: ReferenceSpec,
+    /// Initial configuration; default: the reference's start through the inverse of `h`.
+    #[serde(default)]
+    pub initial_q: Option<Vec<f64>>,
+    /// The learning controller.
+    pub controller: ControllerSpec,
+    /// Algorithm 1's stopping rule.
+    pub stop: StopSpec,
+    /// PD baseline gains, when the case compares with PD.
+    #[serde(default)]
+    pub baseline: Option<GainsSpec>,
+    /// Controllers run alongside on the same plant (e.g. u₀ = 0 against eq. 25).
+    #[serde(default)]
+    pub variants: Vec<VariantSpec>,
+    /// Sampling and integration.
+    #[serde(default)]
+    pub simulation: SimulationSpec,
+}
+
+/// Plant differences.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// Payloads unknown to the learning model.
+    #[serde(default)]
+    pub payloads: Vec<PayloadSpec>,
+    /// Tip hits.
+    #[serde(default)]
+    pub hits: Vec<HitSpec>,
+    /// σ of the noise on `y`, `ẏ`.
+    #[serde(default)]
+    pub measurement_noise: f64,
+    /// σ of the generalised actuator noise ξ.
+    #[serde(default)]
+    pub actuator_noise: f64,
+    /// Added to the initial configuration.
+    #[serde(default)]
+    pub initial_error: Vec<f64>,
+    /// Seed of the random draws.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// An unmodelled payload.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadSpec {
+    /// kg.
+    pub mass: f64,
+    /// Segment (default: last).
+    #[serde(default)]
+    pub segment: Option<usize>,
+    /// Arc length (default 1).
+    #[serde(default = "one")]
+    pub s: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// A hit.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HitSpec {
+    /// Iterations (0-based).
+    pub iterations: Vec<usize>,
+    /// Start (s).
+    pub start: f64,
+    /// End (s).
+    pub end: f64,
+    /// Tip force (N, base frame).
+    pub force: (f64, f64, f64),
+}
+
+/// Reference keyword.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ReferenceSpec {
+    /// Minimum jerk.
+    MinimumJerk {
+        /// Start output.
+        from: Vec<f64>,
+        /// End output.
+        to: Vec<f64>,
+        /// s.
+        duration: f64,
+    },
+    /// Minimum-jerk legs through points.
+    Waypoints {
+        /// Points, start first.
+        points: Vec<Vec<f64>>,
+        /// s.
+        duration: f64,
+    },
+    /// Constant output from an initial output.
+    Constant {
+        /// Where the robot starts (output).
+        from: Vec<f64>,
+        /// The held output.
+        value: Vec<f64>,
+        /// s.
+        duration: f64,
+    },
+}
+
+/// Learning gain keyword.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GainSpec {
+    /// Eq. (34).
+    Paper {
+        /// ζ.
+        zeta: f64,
+        /// b_M (default: λ_max(M) on the desired trajectory).
+        #[serde(default)]
+        inertia_bound: Option<f64>,
+    },
+    /// ζ (∂h M⁻¹ A)⁺.
+    ModelInverse {
+        /// ζ.
+        zeta: f64,
+    },
+    /// `(∂h A)⁺`: the static input inverse (eq. 34 with ζ = b_M = 1).
+    InputInverse,
+
+    /// Υ = I.
+    Identity,
+}
+
+/// Initial guess keyword.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub enum GuessSpec {
+    /// u₀ = 0.
+    Zero,
+    /// Eq. (25).
+    ModelBased,
+}
+
+/// Where the PD terms enter.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub enum TermsSpec {
+    /// Through Υ (the paper).
+    ThroughGain,
+    /// Directly (split gain).
+    Direct,
+}
+
+/// The learning controller.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// Υ.
+    pub gain: GainSpec,
+    /// K_P.
+    pub kp: f64,
+    /// K_V.
+    pub kv: f64,
+    /// Weight of the acceleration term (1 = paper).
+    #[serde(default = "one")]
+    pub acceleration_weight: f64,
+    /// Where `K_P e + K_V ė` enter (default ThroughGain).
+    #[serde(default)]
+    pub feedback_terms: Option<TermsSpec>,
+    /// u₀.
+    pub initial_guess: GuessSpec,
+    /// Zero-phase Q-filter cut-off (Hz), off by default.
+    #[serde(default)]
+    pub q_filter_hz: Option<f64>,
+    /// Tendon pre-tension ū (N), tendon robots only (default 1).
+    #[serde(default)]
+    pub pretension: Option<f64>,
+    /// Tendon tension bounds (N) (default 0.1 … 100).
+    #[serde(default)]
+    pub tension_limits: Option<(f64, f64)>,
+    /// λ of the λ-norm (1/s, default 1).
+    #[serde(default)]
+    pub lambda: Option<f64>,
+}
+
+/// A variant: a name and the controller fields it changes.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariantSpec {
+    /// Variant name.
+    pub name: String,
+    /// Changed gain.
+    #[serde(default)]
+    pub gain: Option<GainSpec>,
+    /// Changed K_P.
+    #[serde(default)]
+    pub kp: Option<f64>,
+    /// Changed K_V.
+    #[serde(default)]
+    pub kv: Option<f64>,
+    /// Changed acceleration weight.
+    #[serde(default)]
+    pub acceleration_weight: Option<f64>,
+    /// Changed PD-term placement.
+    #[serde(default)]
+    pub feedback_terms: Option<TermsSpec>,
+    /// Changed initial guess.
+    #[serde(default)]
+    pub initial_guess: Option<GuessSpec>,
+}
+
+/// Stopping rule.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopSpec {
+    /// Tolerance.
+    pub tolerance: f64,
+    /// `Rms` (default) or `FinalError`.
+    #[serde(default)]
+    pub measure: Option<MeasureSpec>,
+    /// Trials at most.
+    pub max_iterations: usize,
+}
+
+/// Stop measure keyword.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub enum MeasureSpec {
+    /// RMS.
+    Rms,
+    /// Final-time error.
+    FinalError,
+}
+
+/// PD gains.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsSpec {
+    /// K_P.
+    pub kp: f64,
+    /// K_V.
+    pub kv: f64,
+}
+
+/// Sampling and integration.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSpec {
+    /// Control period (s, default 0.01).
+    #[serde(default = "period")]
+    pub sample_period: f64,
+    /// BDF relative tolerance (default 1e-6).
+    #[serde(default = "rtol")]
+    pub rtol: f64,
+    /// BDF absolute tolerance (default 1e-8).
+    #[serde(default = "atol")]
+    pub atol: f64,
+    /// A `Pcc` bend below this ends a trial (rad, default 1e-4): the model is singular at 0.
+    #[serde(default = "pcc_min_bend")]
+    pub pcc_min_bend: f64,
+}
+
+fn pcc_min_bend() -> f64 {
+    1e-4
+}
+
+fn period() -> f64 {
+    0.01
+}
+fn rtol() -> f64 {
+    1e-6
+}
+fn atol() -> f64 {
+    1e-8
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        Self {
+            sample_period: period(),
+            rtol: rtol(),
+            atol: atol(),
+            pcc_min_bend: pcc_min_bend(),
+        }
+    }
+}
+
+/// A loaded, checked scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The file as written.
+    pub spec: ScenarioSpec,
+    /// The robot (the learning model's).
+    pub robot: Robot,
+    /// Where the file was.
+    pub path: PathBuf,
+}
+
+/// One controller configuration to run: the scenario's own or a variant.
+#[derive(Debug, Clone)]
+pub struct ControllerSetup {
+    /// "ilc" for the scenario's controller, else the variant's name.
+    pub name: String,
+    /// The law.
+    pub law: LearningLaw,
+    /// u₀.
+    pub initial_guess: InitialGuess,
+}
+
+/// Why a scenario could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// Reading or parsing failed.
+    #[error(transparent)]
+    File(#[from] RobotFileError),
+    /// The robot named by the scenario failed.
+    #[error("{path}: robot {robot}: {source}")]
+    Robot {
+        /// Scenario file.
+        path: PathBuf,
+        /// Robot file.
+        robot: String,
+        /// Cause.
+        source: RobotFileError,
+    },
+    /// The contents are inconsistent.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// Scenario file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Reads and checks a scenario file.
+pub fn load_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let options = ron::Options::default().with_default_extension(
+        ron::extensions::Extensions::IMPLICIT_SOME
+            | ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES,
+    );
+    let spec: ScenarioSpec = options
+        .from_str(&text)
+        .map_err(|e| RobotFileError::Syntax {
+            path: path.to_owned(),
+            line: e.span.start.line,
+            column: e.span.start.col,
+            message: e.code.to_string(),
+        })?;
+    let robot_path = path.parent().unwrap_or(Path::new(".")).join(&spec.robot);
+    let robot = load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
+        path: path.to_owned(),
+        robot: spec.robot.clone(),
+        source,
+    })?;
+    let scenario = Scenario {
+        spec,
+        robot,
+        path: path.to_owned(),
+    };
+    scenario.check().map_err(|message| ScenarioError::Invalid {
+        path: path.to_owned(),
+        message,
+    })?;
+    Ok(scenario)
+}
+
+fn law_of(gain: GainSpec, kp: f64, kv: f64, w: f64, terms: Option<TermsSpec>) -> LearningLaw {
+    LearningLaw {
+        gain: match gain {
+            GainSpec::Paper {
+                zeta,
+                inertia_bound,
+            } => LearningGain::Paper {
+                zeta,
+                inertia_bound,
+            },
+            GainSpec::ModelInverse { zeta } => LearningGain::ModelInverse { zeta },
+            GainSpec::InputInverse => LearningGain::Paper {
+                zeta: 1.0,
+                inertia_bound: Some(1.0),
+            },
+            GainSpec::Identity => LearningGain::Identity,
+        },
+        kp,
+        kv,
+        acceleration_weight: w,
+        feedback_terms: match terms {
+            Some(TermsSpec::Direct) => FeedbackTerms::Direct,
+            _ => FeedbackTerms::ThroughGain,
+        },
+    }
+}
+
+fn guess_of(g: GuessSpec) -> InitialGuess {
+    match g {
+        GuessSpec::Zero => InitialGuess::Zero,
+        GuessSpec::ModelBased => InitialGuess::ModelBased,
+    }
+}
+
+impl Scenario {
+    fn check(&self) -> Result<(), String> {
+        let p = self.robot.output.dim(self.robot.model.chain());
+        let dims: Vec<usize> = match &self.spec.reference {
+            ReferenceSpec::MinimumJerk { from, to, .. } => vec![from.len(), to.len()],
+            ReferenceSpec::Waypoints { points, .. } => points.iter().map(Vec::len).collect(),
+            ReferenceSpec::Constant { from, value, .. } => vec![from.len(), value.len()],
+        };
+        if let Some(d) = dims.iter().find(|&&d| d != p) {
+            return Err(format!(
+                "reference points have {d} values, the robot's output has {p}"
+            ));
+        }
+        if matches!(&self.spec.reference, ReferenceSpec::Waypoints { points, .. } if points.len() < 2)
+        {
+            return Err("a Waypoints reference needs at least two points".into());
+        }
+        let duration = self.trajectory().duration();
+        if !(duration > 0.0 && duration.is_finite()) {
+            return Err(format!("reference duration must be > 0 (got {duration})"));
+        }
+        let sim = &self.spec.simulation;
+        if !(sim.sample_period > 0.0 && sim.sample_period < duration) {
+            return Err(format!(
+                "sample_period must be in (0, duration) (got {})",
+                sim.sample_period
+            ));
+        }
+        if self.robot.model.actuation().is_none() {
+            return Err("the robot has no actuation to learn".into());
+        }
+        if let Some(q) = &self.spec.initial_q
+            && q.len() != self.robot.model.dof()
+        {
+            return Err(format!(
+                "initial_q has {} values, the robot has {} coordinates",
+                q.len(),
+                self.robot.model.dof()
+            ));
+        }
+        if self.spec.stop.max_iterations == 0 {
+            return Err("stop.max_iterations must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// The reference trajectory.
+    pub fn trajectory(&self) -> Trajectory {
+        let v = |x: &[f64]| DVector::from_column_slice(x);
+        match &self.spec.reference {
+            ReferenceSpec::MinimumJerk { from, to, duration } => Trajectory::MinimumJerk {
+                from: v(from),
+                to: v(to),
+                duration: *duration,
+            },
+            ReferenceSpec::Waypoints { points, duration } => Trajectory::Waypoints {
+                points: points.iter().map(|p| v(p)).collect(),
+                duration: *duration,
+            },
+            ReferenceSpec::Constant {
+                value, duration, ..
+            } => Trajectory::Constant {
+                value: v(value),
+                duration: *duration,
+            },
+        }
+    }
+
+    /// Where the output starts (the Constant reference's `from`, else the trajectory start).
+    pub fn start_output(&self) -> DVector<f64> {
+        match &self.spec.reference {
+            ReferenceSpec::Constant { from, .. } => DVector::from_column_slice(from),
+            _ => self.trajectory().start(),
+        }
+    }
+
+    /// How `v` reaches the actuators.
+    pub fn input_map(&self) -> InputMap {
+        match self.robot.model.actuation() {
+            Some(act @ (Actuation::TipTendons(_) | Actuation::RoutedTendons(_))) => {
+                let (min, max) = self.spec.controller.tension_limits.unwrap_or((0.1, 100.0));
+                InputMap::Tendons {
+                    p: act
+                        .p_mapping()
+                        .unwrap_or_else(|| DMatrix::zeros(act.inputs(), 3)),
+                    pretension: self.spec.controller.pretension.unwrap_or(1.0),
+                    limits: TensionLimits { min, max },
+                }
+            }
+            _ => InputMap::Direct,
+        }
+    }
+
+    /// The learning model.
+    pub fn learning_model(&self) -> LearningModel {
+        let map = self.input_map();
+        let m = self.robot.model.inputs();
+        LearningModel {
+            model: self.robot.model.clone(),
+            output: self.robot.output.clone(),
+            input_gain: map.gain(m),
+            input_offset: DVector::from_vec(map.offset(m)),
+        }
+    }
+
+    /// The simulated plant (the robot plus the scenario's differences).
+    pub fn twin(&self) -> Result<Twin, String> {
+        let spec = &self.spec;
+        let last = self.robot.model.segments().len() - 1;
+        let extra: Vec<Payload> = spec
+            .plant
+            .payloads
+            .iter()
+            .map(|p| Payload {
+                mass: p.mass,
+                segment: p.segment.unwrap_or(last),
+                s: p.s,
+            })
+            .collect();
+        let mut payloads = self.robot.model.payloads().to_vec();
+        payloads.extend(extra.iter().copied());
+        let model = self
+            .robot
+            .model
+            .with_payloads(payloads)
+            .map_err(|e| e.to_string())?;
+        let differences = PlantDifferences {
+            extra_payloads: extra,
+            hits: spec
+                .plant
+                .hits
+                .iter()
+                .map(|h| Hit {
+                    iterations: h.iterations.clone(),
+                    start: h.start,
+                    end: h.end,
+                    force: Vector3::new(h.force.0, h.force.1, h.force.2),
+                })
+                .collect(),
+            measurement_noise: spec.plant.measurement_noise,
+            actuator_noise: spec.plant.actuator_noise,
+            initial_error: spec.plant.initial_error.clone(),
+            seed: spec.plant.seed,
+        };
+        let sim = &spec.simulation;
+        let settings = SimSettings {
+            sample_period: sim.sample_period,
+            integrator: Integrator::Bdf {
+                rtol: sim.rtol,
+                atol: sim.atol,
+            },
+            pcc_min_bend: sim.pcc_min_bend,
+            ..SimSettings::default()
+        };
+        let initial_q = match &spec.initial_q {
+            Some(q) => q.clone(),
+            None => {
+                let lm = self.learning_model();
+                let start = self.start_output();
+                let reference = ilc::Reference {
+                    time: vec![0.0],
+                    y: vec![start.clone()],
+                    ydot: vec![start.clone() * 0.0],
+                    yddot: vec![start * 0.0],
+                };
+                let [q, _, _] = lm
+                    .desired_configurations(&reference)
+                    .map_err(|e| format!("initial_q: {e}"))?;
+                q[0].iter().copied().collect()
+            }
+        };
+        Ok(Twin {
+            model,
+            output: self.robot.output.clone(),
+            inputs: self.input_map(),
+            differences,
+            settings,
+            initial_q,
+        })
+    }
+
+    /// The scenario's controller and its variants.
+    pub fn controllers(&self) -> Vec<ControllerSetup> {
+        let c = &self.spec.controller;
+        let mut out = vec![ControllerSetup {
+            name: "ilc".into(),
+            law: law_of(c.gain, c.kp, c.kv, c.acceleration_weight, c.feedback_terms),
+            initial_guess: guess_of(c.initial_guess),
+        }];
+        for v in &self.spec.variants {
+            out.push(ControllerSetup {
+                name: v.name.clone(),
+                law: law_of(
+                    v.gain.unwrap_or(c.gain),
+                    v.kp.unwrap_or(c.kp),
+                    v.kv.unwrap_or(c.kv),
+                    v.acceleration_weight.unwrap_or(c.acceleration_weight),
+                    v.feedback_terms.or(c.feedback_terms),
+                ),
+                initial_guess: guess_of(v.initial_guess.unwrap_or(c.initial_guess)),
+            });
+        }
+        out
+    }
+
+    /// Algorithm 1's stopping rule.
+    pub fn stop_rule(&self) -> StopRule {
+        let s = &self.spec.stop;
+        StopRule {
+            tolerance: s.tolerance,
+            measure: match s.measure {
+                Some(MeasureSpec::FinalError) => StopMeasure::FinalError,
+                _ => StopMeasure::Rms,
+            },
+            max_iterations: s.max_iterations,
+        }
+    }
+
+    /// PD baseline gains, if any.
+    pub fn baseline(&self) -> Option<PdGains> {
+        self.spec.baseline.map(|g| PdGains { kp: g.kp, kv: g.kv })
+    }
+}

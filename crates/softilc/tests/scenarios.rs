@@ -1,0 +1,149 @@
+//! Scenario files and `softilc run`: loading, errors, and what a run writes.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("softilc-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+#[test]
+fn every_shipped_scenario_loads_and_builds_its_twin() {
+    let mut count = 0;
+    for entry in std::fs::read_dir(repo().join("scenarios")).expect("scenarios folder") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_none_or(|x| x != "ron") {
+            continue;
+        }
+        let s = softilc::load_scenario(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            Some(s.spec.name.as_str()),
+            path.file_stem().and_then(|x| x.to_str()),
+            "files are named after their scenario"
+        );
+        let twin = s
+            .twin()
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert_eq!(twin.initial_q.len(), twin.model.dof());
+        assert!(!s.controllers().is_empty());
+        count += 1;
+    }
+    assert_eq!(count, 12, "the twelve cases of the paper");
+}
+
+#[test]
+fn malformed_scenarios_name_file_line_and_column() {
+    let dir = temp_dir("bad-scenario");
+    let file = dir.join("bad.ron");
+    std::fs::write(&file, "Scenario(\n  name: \"bad\",\n  robot: \"x.ron\",\n  reference: MinimumJerk(from: [0.0], to: [1.0], duration: 1.0),\n  controler: (),\n)\n").expect("write");
+    let err = softilc::load_scenario(&file)
+        .expect_err("typo in a key")
+        .to_string();
+    assert!(err.contains("bad.ron:5:"), "{err}");
+    let file = dir.join("no-robot.ron");
+    let text = std::fs::read_to_string(repo().join("scenarios/track.ron"))
+        .expect("track")
+        .replace("robots/rig-delta-pcc.ron", "robots/missing.ron");
+    std::fs::write(&file, text).expect("write");
+    let err = softilc::load_scenario(&file)
+        .expect_err("missing robot")
+        .to_string();
+    assert!(err.contains("missing.ron"), "{err}");
+}
+
+fn short_track(dir: &std::path::Path, iterations: usize) -> PathBuf {
+    let robot = repo().join("scenarios/robots/rig-delta-pcc.ron");
+    let text = std::fs::read_to_string(repo().join("scenarios/track.ron"))
+        .expect("track")
+        .replace(
+            "robots/rig-delta-pcc.ron",
+            robot.to_str().expect("utf-8 path"),
+        )
+        .replace(
+            "max_iterations: 10",
+            &format!("max_iterations: {iterations}"),
+        );
+    let file = dir.join("short.ron");
+    std::fs::write(&file, text).expect("write");
+    file
+}
+
+#[test]
+fn a_run_writes_the_summary_and_a_trace_per_iteration() {
+    let dir = temp_dir("run");
+    let scenario = short_track(&dir, 3);
+    let out = dir.join("out");
+    let status = Command::new(env!("CARGO_BIN_EXE_softilc"))
+        .arg("run")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .status()
+        .expect("runs");
+    assert!(status.success());
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+            .expect("JSON");
+    assert_eq!(summary["scenario"], "track");
+    assert_eq!(summary["complete"], true);
+    assert_eq!(summary["iterations"], 3);
+    let per = summary["per_iteration"]
+        .as_array()
+        .expect("per-iteration figures");
+    for key in ["rms", "max_error", "final_error", "lambda_norm", "sigma"] {
+        assert!(per[0].get(key).is_some(), "missing {key}");
+    }
+    let rms: Vec<f64> = per
+        .iter()
+        .map(|r| r["rms"].as_f64().expect("rms"))
+        .collect();
+    assert!(rms[2] < rms[0], "learning lowers the error: {rms:?}");
+    assert_eq!(
+        summary["runs"].as_array().map(Vec::len),
+        Some(2),
+        "the scenario's controller and the paper variant"
+    );
+    let trace = std::fs::read_to_string(out.join("traces/ilc/iteration-02.csv")).expect("trace");
+    assert!(trace.starts_with("t,y_d0,y_d1,y_d2,y0,"));
+    assert_eq!(trace.lines().count(), 502, "header and 501 samples");
+}
+
+#[test]
+fn a_failing_run_keeps_what_it_recorded_and_says_why() {
+    // Regulation from u0 = 0 reaches the Pcc singularity in a later iteration.
+    let out = temp_dir("regulation").join("out");
+    let status = Command::new(env!("CARGO_BIN_EXE_softilc"))
+        .arg("run")
+        .arg(repo().join("scenarios/regulation.ron"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .status()
+        .expect("runs");
+    assert!(
+        status.success(),
+        "a failed learning run is a result, not a crash"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+            .expect("JSON");
+    let run = &summary["runs"][0];
+    let error = run["error"].as_str().expect("the failure is recorded");
+    assert!(
+        error.contains("Pcc singularity") && error.contains("iteration"),
+        "{error}"
+    );
+    assert!(
+        !run["per_iteration"].as_array().expect("figures").is_empty(),
+        "earlier iterations are kept"
+    );
+    assert!(out.join("traces/ilc/iteration-00.csv").exists());
+}
