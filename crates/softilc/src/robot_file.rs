@@ -83,7 +83,7 @@ pub enum ParametrizationSpec {
     },
 }
 
-fn one() -> f64 {
+pub(crate) fn one() -> f64 {
     1.0
 }
 
@@ -207,28 +207,41 @@ pub enum RobotFileError {
 
 /// Reads and checks a robot file.
 pub fn load_robot(path: &Path) -> Result<Robot, RobotFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
+    let spec: RobotSpec = read_ron(path)?;
+    spec.build().map_err(|message| RobotFileError::Invalid {
         path: path.to_owned(),
-        source,
-    })?;
-    parse_robot(&text, path)
+        message,
+    })
 }
 
 /// Parses robot-file text; `path` names the source in errors.
 pub fn parse_robot(text: &str, path: &Path) -> Result<Robot, RobotFileError> {
-    let options = ron::Options::default().with_default_extension(
-        ron::extensions::Extensions::IMPLICIT_SOME
-            | ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES,
-    );
-    let spec: RobotSpec = options.from_str(text).map_err(|e| RobotFileError::Syntax {
+    let spec: RobotSpec = parse_ron(text, path)?;
+    spec.build().map_err(|message| RobotFileError::Invalid {
+        path: path.to_owned(),
+        message,
+    })
+}
+
+/// Reads a RON file of this project's schemas (robot or scenario).
+pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RobotFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    parse_ron(&text, path)
+}
+
+/// Parses RON with bare optional values and newtype variants; errors carry line and column.
+fn parse_ron<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T, RobotFileError> {
+    use ron::extensions::Extensions;
+    let options = ron::Options::default()
+        .with_default_extension(Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES);
+    options.from_str(text).map_err(|e| RobotFileError::Syntax {
         path: path.to_owned(),
         line: e.span.start.line,
         column: e.span.start.col,
         message: e.code.to_string(),
-    })?;
-    spec.build().map_err(|message| RobotFileError::Invalid {
-        path: path.to_owned(),
-        message,
     })
 }
 

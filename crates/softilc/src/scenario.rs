@@ -1,7 +1,7 @@
 //! Scenario files: a robot, how the true plant differs, the reference, the controller, the
 //! stopping rule and the baseline (schema in `docs/scenarios.md`).
 
-use crate::robot_file::{Robot, RobotFileError, load_robot};
+use crate::robot_file::{PayloadSpec, Robot, RobotFileError, load_robot, one, read_ron};
 use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
 use ilc::{
@@ -51,7 +51,7 @@ pub struct ScenarioSpec {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
-    /// Payloads unknown to the learning model.
+    /// Payloads unknown to the learning model (the robot file's payload syntax).
     #[serde(default)]
     pub payloads: Vec<PayloadSpec>,
     /// Tip hits.
@@ -69,24 +69,6 @@ pub struct PlantSpec {
     /// Seed of the random draws.
     #[serde(default)]
     pub seed: u64,
-}
-
-/// An unmodelled payload.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PayloadSpec {
-    /// kg.
-    pub mass: f64,
-    /// Segment (default: last).
-    #[serde(default)]
-    pub segment: Option<usize>,
-    /// Arc length (default 1).
-    #[serde(default = "one")]
-    pub s: f64,
-}
-
-fn one() -> f64 {
-    1.0
 }
 
 /// A hit.
@@ -359,22 +341,7 @@ pub enum ScenarioError {
 
 /// Reads and checks a scenario file.
 pub fn load_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    let options = ron::Options::default().with_default_extension(
-        ron::extensions::Extensions::IMPLICIT_SOME
-            | ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES,
-    );
-    let spec: ScenarioSpec = options
-        .from_str(&text)
-        .map_err(|e| RobotFileError::Syntax {
-            path: path.to_owned(),
-            line: e.span.start.line,
-            column: e.span.start.col,
-            message: e.code.to_string(),
-        })?;
+    let spec: ScenarioSpec = read_ron(path)?;
     let robot_path = path.parent().unwrap_or(Path::new(".")).join(&spec.robot);
     let robot = load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
         path: path.to_owned(),
