@@ -1,0 +1,58 @@
+//! Trials and learning runs: one 5 s 2PCC trial, and the whole `sim-2pcc` scenario.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::DVector;
+use std::hint::black_box;
+use std::path::PathBuf;
+
+fn scenario(name: &str) -> softilc::Scenario {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}.ron"));
+    softilc::load_scenario(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn simulation_benches(c: &mut Criterion) {
+    // One 5 s trial of the 2PCC twin under its model-based input (the learning's best guess).
+    let s = scenario("sim-2pcc");
+    let twin = s.twin().expect("twin");
+    let traj = s.trajectory();
+    let samples = twin.samples(traj.duration());
+    let reference =
+        ilc::Reference::sample(samples, twin.settings.sample_period, |t| traj.sample(t));
+    let input = ilc::initial_guess(
+        ilc::InitialGuess::ModelBased,
+        &s.learning_model(),
+        &reference,
+    )
+    .expect("eq. 25");
+    c.bench_function("trial/2pcc", |b| {
+        b.iter(|| {
+            twin.run_trial(0, black_box(&input), None)
+                .map(|r| r.q.len())
+        })
+    });
+
+    let zero = vec![DVector::zeros(3); samples];
+    c.bench_function("trial/2pcc-from-rest", |b| {
+        b.iter(|| twin.run_trial(0, black_box(&zero), None).map(|r| r.q.len()))
+    });
+
+    let mut group = c.benchmark_group("learning_run");
+    group.sample_size(10);
+    let dir = std::env::temp_dir().join("softilc-bench-run");
+    group.bench_function("sim-2pcc", |b| {
+        b.iter(|| {
+            softilc::run_scenario(
+                &s,
+                &softilc::RunOptions {
+                    out: dir.clone(),
+                    quiet: true,
+                },
+            )
+            .map(|r| r.iterations)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, simulation_benches);
+criterion_main!(benches);
