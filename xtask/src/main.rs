@@ -4,6 +4,8 @@
 //! - `robots`: loads every shipped robot and prints its size and rest-pose tip position.
 //! - `experiment NAME|all [--quiet]`: replays `scenarios/NAME.ron` on the simulated twin with
 //!   the release build of `softilc run`, results in `out/NAME/`.
+//! - `results`: regenerates `docs/results.md` from `out/*/summary.json` (run `experiment all`
+//!   first): one row per scenario and the paper's Sec. V-D claims checked against the numbers.
 
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -114,6 +116,201 @@ fn experiment() -> Result<()> {
     Ok(())
 }
 
+/// The figures of one controller run in a summary.
+struct Run {
+    converged: bool,
+    rms: Vec<f64>,
+    error: Option<String>,
+}
+
+fn runs_of(summary: &serde_json::Value) -> Vec<(String, Run)> {
+    summary["runs"]
+        .as_array()
+        .map(|runs| {
+            runs.iter()
+                .map(|r| {
+                    let rms = r["per_iteration"]
+                        .as_array()
+                        .map(|v| v.iter().filter_map(|i| i["rms"].as_f64()).collect())
+                        .unwrap_or_default();
+                    let name = r["controller"].as_str().unwrap_or("?").to_owned();
+                    (
+                        name,
+                        Run {
+                            converged: r["converged"].as_bool().unwrap_or(false),
+                            rms,
+                            error: r["error"].as_str().map(str::to_owned),
+                        },
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn results() -> Result<()> {
+    let mut table = String::from(
+        "| scenario | controller | converged | iterations | RMS j = 0 | RMS final | PD RMS |\n|---|---|---|---|---|---|---|\n",
+    );
+    let mut summaries = std::collections::BTreeMap::new();
+    for name in scenario_names()? {
+        let path = root().join("out").join(&name).join("summary.json");
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            bail!(
+                "{} is missing: run `cargo xtask experiment all` first",
+                path.display()
+            );
+        };
+        let summary: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        let pd = summary["pd_baseline"]["rms"]
+            .as_f64()
+            .map_or("—".to_owned(), |x| format!("{x:.4}"));
+        for (controller, run) in runs_of(&summary) {
+            let first = run
+                .rms
+                .first()
+                .map_or("—".to_owned(), |x| format!("{x:.4}"));
+            let last = run.rms.last().map_or("—".to_owned(), |x| format!("{x:.4}"));
+            let converged = match (&run.error, run.converged) {
+                (Some(_), _) => "stopped (error)",
+                (None, true) => "yes",
+                (None, false) => "no",
+            };
+            table.push_str(&format!(
+                "| {name} | {controller} | {converged} | {} | {first} | {last} | {pd} |\n",
+                run.rms.len()
+            ));
+        }
+        summaries.insert(name, summary);
+    }
+    let main_run = |name: &str, controller: &str| -> Option<Run> {
+        summaries.get(name).and_then(|s| {
+            runs_of(s)
+                .into_iter()
+                .find(|(c, _)| c == controller)
+                .map(|(_, r)| r)
+        })
+    };
+    let pd = |name: &str| {
+        summaries
+            .get(name)
+            .and_then(|s| s["pd_baseline"]["rms"].as_f64())
+    };
+    let fmt = |x: Option<f64>| x.map_or("—".to_owned(), |v| format!("{v:.4}"));
+    let last = |r: &Option<Run>| r.as_ref().and_then(|r| r.rms.last().copied());
+    let first = |r: &Option<Run>| r.as_ref().and_then(|r| r.rms.first().copied());
+    let mut claims =
+        String::from("| claim (Sec. V-D) | reproduced on the twin | numbers |\n|---|---|---|\n");
+    let converged: Vec<&String> = summaries
+        .keys()
+        .filter(|n| main_run(n, "ilc").is_some_and(|r| r.converged))
+        .collect();
+    claims.push_str(&format!(
+        "| the controller converges on every case | {} | default ILC meets its tolerance on {} of {} scenarios ({}) |\n",
+        if converged.len() == summaries.len() { "yes" } else { "no" },
+        converged.len(),
+        summaries.len(),
+        summaries.keys().filter(|n| !converged.contains(n)).cloned().collect::<Vec<_>>().join(", ") + " do not"
+    ));
+    let (mb, zero) = (
+        first(&main_run("initial-guess-model", "ilc")),
+        first(&main_run("initial-guess-zero", "ilc")),
+    );
+    let (mb2, zero2) = (
+        first(&main_run("sim-2pcc", "model-based")),
+        first(&main_run("sim-2pcc", "ilc")),
+    );
+    let lowers =
+        mb.zip(zero).is_some_and(|(a, b)| a < b) && mb2.zip(zero2).is_some_and(|(a, b)| a < b);
+    claims.push_str(&format!(
+        "| a model-based u₀ lowers the first RMS | {} | Initial Guess {} (eq. 25) vs {} (u₀ = 0); 2PCC {} vs {} |\n",
+        if lowers { "yes" } else { "no" }, fmt(mb), fmt(zero), fmt(mb2), fmt(zero2)
+    ));
+    let beats: Vec<String> = ["initial-guess-pd", "sim-2pcc", "sim-poly"]
+        .iter()
+        .map(|n| {
+            format!(
+                "{n}: ILC {} vs PD {}",
+                fmt(last(&main_run(n, "ilc"))),
+                fmt(pd(n))
+            )
+        })
+        .collect();
+    let ilc_better = ["initial-guess-pd", "sim-2pcc", "sim-poly"]
+        .iter()
+        .all(|n| {
+            last(&main_run(n, "ilc"))
+                .zip(pd(n))
+                .is_some_and(|(a, b)| a < b)
+        });
+    claims.push_str(&format!(
+        "| ILC beats PD | {} | {} |\n",
+        if ilc_better { "yes" } else { "partly" },
+        beats.join("; ")
+    ));
+    claims.push_str("| … more so at higher speed | not measured | needs a speed series (one trajectory at three durations), not shipped yet |\n");
+    let dist = main_run("disturbance", "ilc");
+    let hit = dist.as_ref().map(|r| {
+        let rms = &r.rms;
+        let after = |j: usize| rms.get(j).copied();
+        format!(
+            "RMS j = 2: {}, j = 4: {}, j = 5: {}, final {} after {} iterations",
+            fmt(after(2)),
+            fmt(after(4)),
+            fmt(after(5)),
+            fmt(rms.last().copied()),
+            rms.len()
+        )
+    });
+    claims.push_str(&format!(
+        "| hits at j = 2 and 4 are recovered | {} | {} |\n",
+        if dist.as_ref().is_some_and(|r| r.converged) {
+            "yes"
+        } else {
+            "no"
+        },
+        hit.unwrap_or_default()
+    ));
+    let (load, free) = (main_run("track-load", "ilc"), main_run("track", "ilc"));
+    claims.push_str(&format!(
+        "| the 200 g load is learned | {} | Track with load {} → {} ({} its) vs without {} |\n",
+        if load.as_ref().is_some_and(|r| r.converged) {
+            "yes"
+        } else {
+            "no"
+        },
+        fmt(first(&load)),
+        fmt(last(&load)),
+        load.as_ref().map_or(0, |r| r.rms.len()),
+        fmt(last(&free))
+    ));
+    let (two, poly) = (main_run("sim-2pcc", "ilc"), main_run("sim-poly", "ilc"));
+    claims.push_str(&format!(
+        "| the underactuated 2PCC and Poly are tracked | {} | 2PCC {} → {}; Poly {} → {} |\n",
+        if two
+            .as_ref()
+            .zip(poly.as_ref())
+            .is_some_and(|(a, b)| a.converged && b.converged)
+        {
+            "yes"
+        } else {
+            "partly"
+        },
+        fmt(first(&two)),
+        fmt(last(&two)),
+        fmt(first(&poly)),
+        fmt(last(&poly))
+    ));
+    let text = format!(
+        "# Results on the simulated twin\n\nGenerated by `cargo xtask results` from `out/*/summary.json` (after `cargo xtask experiment all`);\ndo not edit by hand. How the defaults were chosen, and what is open: `docs/learning.md`.\n\n## Every run\n\n{table}\n## The paper's claims\n\n{claims}"
+    );
+    let path = root().join("docs/results.md");
+    std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let task = std::env::args().nth(1).unwrap_or_default();
     match task.as_str() {
@@ -131,6 +328,7 @@ fn main() -> Result<()> {
         }
         "robots" => robots(),
         "experiment" => experiment(),
-        other => bail!("unknown task {other:?}; tasks: ci, robots, experiment"),
+        "results" => results(),
+        other => bail!("unknown task {other:?}; tasks: ci, robots, experiment, results"),
     }
 }
