@@ -157,7 +157,10 @@ proptest! {
         let cm = coriolis_matrix(&c.model, &c.q, &c.qdot);
         let n = &mdot - &cm * 2.0;
         let scale = mdot.amax().max(cm.amax()).max(1e-300);
-        prop_assert!((&n + n.transpose()).amax() / scale < 1e-12);
+        // Round-off: typically 1e-14, worst 1.2e-12 seen in 6·10⁴ random robots (both Ṁ and C sum
+        // dual-number derivatives of M over every body); one wrong Christoffel term gives O(1).
+        let asymmetry = (&n + n.transpose()).amax() / scale;
+        prop_assert!(asymmetry < 1e-11, "‖N + Nᵀ‖/scale = {asymmetry:e}, scale {scale:e}");
     }
 
     #[test]
