@@ -77,15 +77,20 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
     )
 }
 
-#[test]
-fn position_and_velocity_terms_learn_monotonically() {
-    let law = LearningLaw {
+/// The position and velocity terms alone, applied directly with gains on the stiffness scale.
+fn position_and_velocity_law() -> LearningLaw {
+    LearningLaw {
         gain: LearningGain::Identity,
         kp: 10.0,
         kv: 0.5,
         acceleration_weight: 0.0,
         feedback_terms: FeedbackTerms::Direct,
-    };
+    }
+}
+
+#[test]
+fn position_and_velocity_terms_learn_monotonically() {
+    let law = position_and_velocity_law();
     let (learner, mut plant) = setup(law, 6);
     let u0 = initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
     let out = learner
@@ -139,13 +144,7 @@ fn model_inverse_gain_meets_the_contraction_condition_and_the_papers_does_not() 
 
 #[test]
 fn model_based_initial_guess_lowers_the_first_error() {
-    let law = LearningLaw {
-        gain: LearningGain::Identity,
-        kp: 10.0,
-        kv: 0.5,
-        acceleration_weight: 0.0,
-        feedback_terms: FeedbackTerms::Direct,
-    };
+    let law = position_and_velocity_law();
     let (learner, mut plant) = setup(law, 1);
     let zero = initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
     let mb = initial_guess(InitialGuess::ModelBased, &learner.model, &learner.reference)
