@@ -181,24 +181,24 @@ impl Learner {
             final_input: input,
         })
     }
+}
 
-    /// One trial under PD output feedback from a zero feedforward input (the baseline).
-    pub fn pd_baseline<P: Plant>(
-        &self,
-        plant: &mut P,
-        gains: PdGains,
-    ) -> Result<(ErrorMetrics, TrialData), LearnError> {
-        let zero = vec![DVector::zeros(self.model.controls()); self.reference.len()];
-        let trial = plant
-            .trial(0, &zero, Some(gains))
-            .map_err(|source| LearnError::Plant {
-                iteration: 0,
-                source,
-            })?;
-        let error = tracking_error(&self.reference, &trial);
-        Ok((
-            error_metrics(&self.reference.time, &error, self.lambda),
-            trial,
-        ))
-    }
+/// The PD baseline: one trial under PD output feedback `gains` with a zero feedforward input
+/// of `controls` entries per sample, measured against `reference` (λ for the λ-norm).
+pub fn pd_baseline<P: Plant>(
+    plant: &mut P,
+    reference: &Reference,
+    controls: usize,
+    gains: PdGains,
+    lambda: f64,
+) -> Result<(ErrorMetrics, TrialData), LearnError> {
+    let zero = vec![DVector::zeros(controls); reference.len()];
+    let trial = plant
+        .trial(0, &zero, Some(gains))
+        .map_err(|source| LearnError::Plant {
+            iteration: 0,
+            source,
+        })?;
+    let error = tracking_error(reference, &trial);
+    Ok((error_metrics(&reference.time, &error, lambda), trial))
 }

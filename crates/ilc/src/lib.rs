@@ -16,7 +16,9 @@ pub use law::{
     FeedbackTerms, InitialGuess, LawError, LearningGain, LearningLaw, LearningModel, Update,
     initial_guess,
 };
-pub use learner::{IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule};
+pub use learner::{
+    IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, pd_baseline,
+};
 pub use metrics::{ErrorMetrics, error_metrics, tracking_error};
 pub use plant::{PdGains, Plant, PlantError, TrialData};
 pub use qfilter::QFilter;

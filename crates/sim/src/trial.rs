@@ -293,7 +293,6 @@ impl Twin {
             });
         }
         let n = self.model.dof();
-        let ts = self.settings.sample_period;
         let samples = feedforward.len();
         let d = &self.differences;
         let mut rng =
@@ -353,7 +352,6 @@ impl Twin {
             jacobian_products: rhs.jac_count.get(),
         };
         debug_assert_eq!(record.time.len(), samples);
-        let _ = ts;
         Ok(record)
     }
 }

@@ -279,20 +279,11 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         save(&summary)?;
     }
     if let Some(gains) = scenario.baseline() {
-        let learner = Learner {
-            model: model.clone(),
-            law: scenario.controllers()[0].law,
-            reference: reference.clone(),
-            stop: scenario.stop_rule(),
-            q_filter: None,
-            lambda,
-            inertia_bound: 1.0,
-        };
         let mut plant = TwinPlant {
             twin: twin.clone(),
             reference: trajectory.clone(),
         };
-        match learner.pd_baseline(&mut plant, gains) {
+        match ilc::pd_baseline(&mut plant, &reference, model.controls(), gains, lambda) {
             Ok((m, trial)) => {
                 let zero = vec![DVector::zeros(model.controls()); reference.len()];
                 write_trace(
