@@ -118,7 +118,18 @@ pub struct PlantDifferences {
 /// Integration method.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Integrator {
-    /// diffsol's variable-order BDF with error control and the Jacobian by autodiff (default).
+    /// diffsol's ESDIRK3(4): an L-stable, stiffly accurate singly diagonally implicit
+    /// Runge–Kutta pair with error control and the Jacobian by autodiff (default). A one-step
+    /// method restarts cleanly at every sample, where the piecewise-linear input has a kink.
+    Esdirk34 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
+    /// diffsol's variable-order BDF with error control and the Jacobian by autodiff. Its
+    /// multistep history spans the input's kinks, so it needs ~100× tighter tolerances than
+    /// `Esdirk34` for the same accuracy here (docs/model.md).
     Bdf {
         /// Relative tolerance.
         rtol: f64,
@@ -133,10 +144,12 @@ pub enum Integrator {
 }
 
 impl Default for Integrator {
+    /// ESDIRK3(4) at `rtol = 1e-4`, `atol = 1e-6`: on the shipped twins the sampled output is
+    /// within 5e-6 of a `rtol = 1e-11` solution (docs/model.md).
     fn default() -> Self {
-        Integrator::Bdf {
-            rtol: 1e-6,
-            atol: 1e-8,
+        Integrator::Esdirk34 {
+            rtol: 1e-4,
+            atol: 1e-6,
         }
     }
 }

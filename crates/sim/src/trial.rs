@@ -331,12 +331,20 @@ impl Twin {
         let mut recorder = Recorder::new(self, &rhs, iteration, samples, &mut rng);
         recorder.record(0.0, &x0)?;
         let steps = match self.settings.integrator {
-            Integrator::Bdf { rtol, atol } => integrate_bdf(
+            Integrator::Esdirk34 { rtol, atol } => integrate_implicit(
                 self,
                 &rhs,
                 &x0,
-                rtol,
-                atol,
+                (Method::Esdirk34, rtol, atol),
+                iteration,
+                samples,
+                &mut recorder,
+            )?,
+            Integrator::Bdf { rtol, atol } => integrate_implicit(
+                self,
+                &rhs,
+                &x0,
+                (Method::Bdf, rtol, atol),
                 iteration,
                 samples,
                 &mut recorder,
@@ -470,13 +478,18 @@ impl<'a, 'r> Recorder<'a, 'r> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn integrate_bdf(
+/// The implicit methods diffsol offers that suit this stiff problem.
+#[derive(Clone, Copy)]
+enum Method {
+    Esdirk34,
+    Bdf,
+}
+
+fn integrate_implicit(
     twin: &Twin,
     rhs: &Rhs<'_>,
     x0: &[f64],
-    rtol: f64,
-    atol: f64,
+    (method, rtol, atol): (Method, f64, f64),
     iteration: usize,
     samples: usize,
     recorder: &mut Recorder<'_, '_>,
@@ -484,7 +497,7 @@ fn integrate_bdf(
     let dim = x0.len();
     let ts = twin.settings.sample_period;
     let start = x0.to_vec();
-    let problem = OdeBuilder::<NalgebraMat<f64>>::new()
+    let mut problem = OdeBuilder::<NalgebraMat<f64>>::new()
         .rtol(rtol)
         .atol(vec![atol; dim])
         .h0(ts * 1e-3)
@@ -500,44 +513,79 @@ fn integrate_bdf(
         )
         .build()
         .map_err(|e| solver_error(iteration, 0.0, e.to_string()))?;
-    let mut problem = problem;
     // Our own budget (max_steps) reports a named error first.
     problem.ode_options.max_number_timesteps = twin.settings.max_steps + 2;
-    let mut solver = problem
-        .bdf::<NalgebraLU<f64>>()
-        .map_err(|e| solver_error(iteration, 0.0, e.to_string()))?;
-    let mut steps = 0;
-    let mut x = vec![0.0; dim];
-    for k in 1..samples {
-        let t_k = k as f64 * ts;
-        solver
-            .set_stop_time(t_k)
-            .map_err(|e| solver_error(iteration, t_k, e.to_string()))?;
-        loop {
-            let reason = solver.step();
-            steps += 1;
-            let time = solver.state().t;
-            let y = solver.state().y;
-            for (i, xi) in x.iter_mut().enumerate() {
-                *xi = y.get_index(i);
-            }
-            recorder.check(time, &x)?;
-            match reason {
-                Ok(OdeSolverStopReason::TstopReached) => break,
-                Ok(_) => {}
-                Err(e) => return Err(solver_error(iteration, time, e.to_string())),
-            }
-            if steps > twin.settings.max_steps {
-                return Err(TrialError::TooManySteps {
-                    iteration,
-                    time,
-                    steps: twin.settings.max_steps,
-                });
-            }
-        }
-        recorder.record(t_k, &x)?;
+    let setup = |e: diffsol::error::DiffsolError| solver_error(iteration, 0.0, e.to_string());
+    let run = Run {
+        twin,
+        iteration,
+        samples,
+        dim,
+    };
+    match method {
+        Method::Esdirk34 => run.drive(
+            problem.esdirk34::<NalgebraLU<f64>>().map_err(setup)?,
+            recorder,
+        ),
+        Method::Bdf => run.drive(problem.bdf::<NalgebraLU<f64>>().map_err(setup)?, recorder),
     }
-    Ok(steps)
+}
+
+/// What stepping a diffsol solver through the samples needs.
+struct Run<'a> {
+    twin: &'a Twin,
+    iteration: usize,
+    samples: usize,
+    dim: usize,
+}
+
+impl Run<'_> {
+    /// Steps `solver` to every sample time in turn, checking each step and recording each
+    /// sample; returns the steps taken.
+    fn drive<'p, Eqn, S>(
+        &self,
+        mut solver: S,
+        recorder: &mut Recorder<'_, '_>,
+    ) -> Result<usize, TrialError>
+    where
+        Eqn: diffsol::OdeEquations<T = f64> + 'p,
+        S: OdeSolverMethod<'p, Eqn>,
+    {
+        let (iteration, max_steps) = (self.iteration, self.twin.settings.max_steps);
+        let ts = self.twin.settings.sample_period;
+        let mut steps = 0;
+        let mut x = vec![0.0; self.dim];
+        for k in 1..self.samples {
+            let t_k = k as f64 * ts;
+            solver
+                .set_stop_time(t_k)
+                .map_err(|e| solver_error(iteration, t_k, e.to_string()))?;
+            loop {
+                let reason = solver.step();
+                steps += 1;
+                let time = solver.state().t;
+                let y = solver.state().y;
+                for (i, xi) in x.iter_mut().enumerate() {
+                    *xi = y.get_index(i);
+                }
+                recorder.check(time, &x)?;
+                match reason {
+                    Ok(OdeSolverStopReason::TstopReached) => break,
+                    Ok(_) => {}
+                    Err(e) => return Err(solver_error(iteration, time, e.to_string())),
+                }
+                if steps > max_steps {
+                    return Err(TrialError::TooManySteps {
+                        iteration,
+                        time,
+                        steps: max_steps,
+                    });
+                }
+            }
+            recorder.record(t_k, &x)?;
+        }
+        Ok(steps)
+    }
 }
 
 fn integrate_rk4(

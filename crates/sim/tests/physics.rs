@@ -130,38 +130,48 @@ fn a_constant_input_settles_at_the_static_equilibrium() {
 }
 
 #[test]
-fn bdf_agrees_with_small_step_rk4() {
+fn implicit_methods_agree_with_small_step_rk4() {
     let q0 = vec![0.2, 0.1, 0.0];
     let input: Vec<DVector<f64>> = (0..101)
         .map(|k| DVector::from_vec(vec![0.3 * (k as f64 * 0.05).sin(), 0.1, -1.0]))
         .collect();
-    let bdf = twin(
-        rig(5.0, 20.0),
-        q0.clone(),
-        SimSettings {
-            integrator: Integrator::Bdf {
-                rtol: 1e-9,
-                atol: 1e-11,
+    let run = |integrator| {
+        twin(
+            rig(5.0, 20.0),
+            q0.clone(),
+            SimSettings {
+                integrator,
+                ..SimSettings::default()
             },
-            ..SimSettings::default()
-        },
-    );
-    let rk4 = twin(
-        rig(5.0, 20.0),
-        q0,
-        SimSettings {
-            integrator: Integrator::Rk4 { dt: 5e-5 },
-            ..SimSettings::default()
-        },
-    );
-    let a = bdf.run_trial(0, &input, None).expect("bdf");
-    let b = rk4.run_trial(0, &input, None).expect("rk4");
-    let worst =
+        )
+        .run_trial(0, &input, None)
+        .expect("trial")
+    };
+    let rk4 = run(Integrator::Rk4 { dt: 5e-5 });
+    let worst = |a: &sim::TrialRecord| {
         a.q.iter()
-            .zip(&b.q)
+            .zip(&rk4.q)
             .map(|(x, y)| (x - y).amax())
-            .fold(0.0, f64::max);
-    assert!(worst < 1e-6, "BDF and RK4 differ by {worst:e}");
+            .fold(0.0, f64::max)
+    };
+    // Tight tolerances: both methods meet RK4's own accuracy.
+    for integrator in [
+        Integrator::Bdf {
+            rtol: 1e-9,
+            atol: 1e-11,
+        },
+        Integrator::Esdirk34 {
+            rtol: 1e-9,
+            atol: 1e-11,
+        },
+    ] {
+        let w = worst(&run(integrator));
+        assert!(w < 1e-6, "{integrator:?} and RK4 differ by {w:e}");
+    }
+    // The default (ESDIRK3(4) at 1e-4 / 1e-6); measured 5.4e-7.
+    let default = run(Integrator::default());
+    let w = worst(&default);
+    assert!(w < 1e-5, "default and RK4 differ by {w:e}");
 }
 
 #[test]
