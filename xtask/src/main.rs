@@ -88,23 +88,30 @@ fn experiment() -> Result<()> {
     cargo(&["build", "--release", "--quiet", "-p", "softilc"])?;
     let bin = root().join("target/release/softilc");
     let start = std::time::Instant::now();
-    let mut failed = Vec::new();
-    for n in &names {
-        let scenario = format!("scenarios/{n}.ron");
-        let out = format!("out/{n}");
-        let mut cmd = Command::new(&bin);
-        cmd.args(["run", &scenario, "--out", &out])
-            .current_dir(root());
-        if quiet {
-            cmd.arg("--quiet");
+    // One scenario per core at a time; side by side, each child's stderr is read line by line
+    // (so it prints lines, not a progress bar) and passed on whole: lines never mix.
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut names = names;
+    names.sort_by_cached_key(|n| std::cmp::Reverse(cost_estimate(n)));
+    let queue = std::sync::Mutex::new(names.iter());
+    let failed = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..workers.min(names.len()) {
+            scope.spawn(|| {
+                // The lock is taken and released inside `next`, never held across a run.
+                let next = || queue.lock().ok().and_then(|mut q| q.next());
+                while let Some(n) = next() {
+                    if let Err(e) = run_one(&bin, n, quiet, names.len() > 1) {
+                        eprintln!("{n}: {e:#}");
+                        if let Ok(mut f) = failed.lock() {
+                            f.push(n.clone());
+                        }
+                    }
+                }
+            });
         }
-        let status = cmd
-            .status()
-            .with_context(|| format!("running {}", bin.display()))?;
-        if !status.success() {
-            failed.push(n.clone());
-        }
-    }
+    });
+    let failed = failed.into_inner().unwrap_or_default();
     eprintln!(
         "{} scenario(s) in {:.1} s; results in out/",
         names.len(),
@@ -112,6 +119,51 @@ fn experiment() -> Result<()> {
     );
     if !failed.is_empty() {
         bail!("failed: {}", failed.join(", "));
+    }
+    Ok(())
+}
+
+/// A rough cost of a scenario, to start the long ones first: samples × trials × dof².
+fn cost_estimate(name: &str) -> usize {
+    let Ok(s) = softilc::load_scenario(&root().join(format!("scenarios/{name}.ron"))) else {
+        return 0;
+    };
+    let samples = (s.trajectory().duration() / s.spec.simulation.sample_period) as usize;
+    let trials = s.controllers().len() * s.spec.stop.max_iterations + 1;
+    let series = s.spec.speed_series.len().max(1);
+    let dof = s.robot.model.dof();
+    samples * trials * series * dof * dof
+}
+
+/// `softilc run scenarios/NAME.ron --out out/NAME`; with `pipe`, its stderr is passed on line
+/// by line (runs side by side), else it is the terminal's (a progress bar).
+fn run_one(bin: &Path, name: &str, quiet: bool, pipe: bool) -> Result<()> {
+    use std::io::BufRead;
+    let mut cmd = Command::new(bin);
+    cmd.args([
+        "run",
+        &format!("scenarios/{name}.ron"),
+        "--out",
+        &format!("out/{name}"),
+    ])
+    .current_dir(root());
+    if pipe {
+        cmd.stderr(std::process::Stdio::piped());
+    }
+    if quiet {
+        cmd.arg("--quiet");
+    }
+    let mut child = cmd
+        .spawn()
+        .with_context(|| format!("running {}", bin.display()))?;
+    if let Some(stderr) = child.stderr.take() {
+        for line in std::io::BufReader::new(stderr).lines() {
+            eprintln!("{}", line.context("reading the run's output")?);
+        }
+    }
+    let status = child.wait().context("waiting for the run")?;
+    if !status.success() {
+        bail!("softilc run failed ({status})");
     }
     Ok(())
 }
@@ -153,6 +205,7 @@ fn results() -> Result<()> {
         "| scenario | controller | converged | iterations | RMS j = 0 | RMS final | PD RMS |\n|---|---|---|---|---|---|---|\n",
     );
     let mut summaries = std::collections::BTreeMap::new();
+    let mut series = std::collections::BTreeMap::new();
     for name in scenario_names()? {
         let path = root().join("out").join(&name).join("summary.json");
         let Ok(text) = std::fs::read_to_string(&path) else {
@@ -163,6 +216,10 @@ fn results() -> Result<()> {
         };
         let summary: serde_json::Value =
             serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        if summary.get("speed_series").is_some() {
+            series.insert(name, summary);
+            continue;
+        }
         let pd = summary["pd_baseline"]["rms"]
             .as_f64()
             .map_or("—".to_owned(), |x| format!("{x:.4}"));
@@ -249,7 +306,65 @@ fn results() -> Result<()> {
         if ilc_better { "yes" } else { "partly" },
         beats.join("; ")
     ));
-    claims.push_str("| … more so at higher speed | not measured | needs a speed series (one trajectory at three durations), not shipped yet |\n");
+    let mut speed_table = String::new();
+    let points: Vec<(f64, Option<f64>, Option<f64>, bool)> = series
+        .get("speed-series")
+        .and_then(|s| s["speed_series"].as_array())
+        .map(|v| {
+            v.iter()
+                .map(|p| {
+                    (
+                        p["duration"].as_f64().unwrap_or(f64::NAN),
+                        p["rms_final"].as_f64(),
+                        p["pd_rms"].as_f64(),
+                        p["converged"].as_bool().unwrap_or(false),
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    if !points.is_empty() {
+        speed_table.push_str("| duration (s) | ILC converged | ILC final RMS | PD RMS | PD − ILC | PD / ILC |\n|---|---|---|---|---|---|\n");
+        for &(d, ilc, pd, conv) in &points {
+            let gap = ilc.zip(pd).map(|(i, p)| p - i);
+            let ratio = ilc.zip(pd).map(|(i, p)| p / i);
+            speed_table.push_str(&format!(
+                "| {d} | {} | {} | {} | {} | {} |\n",
+                if conv { "yes" } else { "no" },
+                fmt(ilc),
+                fmt(pd),
+                fmt(gap),
+                ratio.map_or("—".into(), |r| format!("{r:.1}×"))
+            ));
+        }
+    }
+    // Fastest first: "more so" means the gap PD − ILC grows as the duration shrinks.
+    let gaps: Vec<f64> = points
+        .iter()
+        .filter_map(|&(_, i, p, _)| i.zip(p).map(|(i, p)| p - i))
+        .collect();
+    let ratios: Vec<f64> = points
+        .iter()
+        .filter_map(|&(_, i, p, _)| i.zip(p).map(|(i, p)| p / i))
+        .collect();
+    let gap_grows = gaps.len() >= 3 && gaps.windows(2).all(|w| w[0] > w[1]);
+    let ratio_grows = ratios.len() >= 3 && ratios.windows(2).all(|w| w[0] > w[1]);
+    let (fast, slow) = (points.first(), points.last());
+    claims.push_str(&format!(
+        "| … more so at higher speed | {} | speed series ({} durations): PD − ILC {} at {} s vs {} at {} s; PD / ILC {} vs {} |\n",
+        match (gap_grows, ratio_grows) {
+            (true, true) => "yes",
+            (true, false) | (false, true) => "partly",
+            (false, false) => "no",
+        },
+        points.len(),
+        fmt(gaps.first().copied()),
+        fast.map_or(f64::NAN, |p| p.0),
+        fmt(gaps.last().copied()),
+        slow.map_or(f64::NAN, |p| p.0),
+        ratios.first().map_or("—".into(), |r| format!("{r:.1}×")),
+        ratios.last().map_or("—".into(), |r| format!("{r:.1}×")),
+    ));
     let dist = main_run("disturbance", "ilc");
     let hit = dist.as_ref().map(|r| {
         let rms = &r.rms;
@@ -303,7 +418,7 @@ fn results() -> Result<()> {
         fmt(last(&poly))
     ));
     let text = format!(
-        "# Results on the simulated twin\n\nGenerated by `cargo xtask results` from `out/*/summary.json` (after `cargo xtask experiment all`);\ndo not edit by hand. How the defaults were chosen, and what is open: `docs/learning.md`.\n\n## Every run\n\n{table}\n## The paper's claims\n\n{claims}"
+        "# Results on the simulated twin\n\nGenerated by `cargo xtask results` from `out/*/summary.json` (after `cargo xtask experiment all`);\ndo not edit by hand. How the defaults were chosen, and what is open: `docs/learning.md`.\n\n## Every run\n\n{table}\n## The paper's claims\n\n{claims}\n## Speed series (`scenarios/speed-series.ron`)\n\nThe same path at each duration, ILC (eq. 25 start, default law) against PD output feedback.\n\n{speed_table}"
     );
     let path = root().join("docs/results.md");
     std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;

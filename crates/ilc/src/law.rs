@@ -52,15 +52,49 @@ pub enum FeedbackTerms {
     Direct,
 }
 
+/// A diagonal gain on the output error: one value for every component, or one per component
+/// (outputs of mixed units, e.g. rad and m, need their own scale).
+#[derive(Debug, Clone, PartialEq)]
+pub enum OutputGain {
+    /// `K = k I`.
+    Uniform(f64),
+    /// `K = diag(k)`, one entry per output component.
+    PerOutput(DVector<f64>),
+}
+
+impl From<f64> for OutputGain {
+    fn from(k: f64) -> Self {
+        OutputGain::Uniform(k)
+    }
+}
+
+impl OutputGain {
+    /// `K e`.
+    pub fn apply(&self, e: &DVector<f64>) -> DVector<f64> {
+        match self {
+            OutputGain::Uniform(k) => e * *k,
+            OutputGain::PerOutput(k) => e.component_mul(k),
+        }
+    }
+
+    /// Whether the gain fits an output of `p` components.
+    pub fn fits(&self, p: usize) -> bool {
+        match self {
+            OutputGain::Uniform(_) => true,
+            OutputGain::PerOutput(k) => k.len() == p,
+        }
+    }
+}
+
 /// The whole update law.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LearningLaw {
     /// `Υ`.
     pub gain: LearningGain,
     /// `K_P`.
-    pub kp: f64,
+    pub kp: OutputGain,
     /// `K_V`.
-    pub kv: f64,
+    pub kv: OutputGain,
     /// Weight `w` on the acceleration term (1 reproduces the paper, 0 drops it).
     pub acceleration_weight: f64,
     /// How `K_P e + K_V ė` enter.
@@ -245,6 +279,12 @@ impl LearningLaw {
             )));
         }
         let p = model.controls();
+        let outputs = reference.y.first().map_or(0, DVector::len);
+        if !(self.kp.fits(outputs) && self.kv.fits(outputs)) {
+            return Err(LawError::Shape(format!(
+                "K_P and K_V need one entry per output component ({outputs})"
+            )));
+        }
         let mut data = Data::<f64>::new(&model.model);
         let mut next = Vec::with_capacity(samples);
         let mut contraction = 0.0f64;
@@ -275,7 +315,7 @@ impl LearningLaw {
             let acceleration = (&reference.yddot[k] - predicted) * self.acceleration_weight;
             let e = &reference.y[k] - &trial.y[k];
             let edot = &reference.ydot[k] - &trial.ydot[k];
-            let feedback = e * self.kp + edot * self.kv;
+            let feedback = self.kp.apply(&e) + self.kv.apply(&edot);
             let correction = match self.feedback_terms {
                 FeedbackTerms::ThroughGain => &upsilon * (acceleration + feedback),
                 FeedbackTerms::Direct => &upsilon * acceleration + feedback,

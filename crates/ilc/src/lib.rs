@@ -13,8 +13,8 @@ mod qfilter;
 mod reference;
 
 pub use law::{
-    FeedbackTerms, InitialGuess, LawError, LearningGain, LearningLaw, LearningModel, Update,
-    initial_guess,
+    FeedbackTerms, InitialGuess, LawError, LearningGain, LearningLaw, LearningModel, OutputGain,
+    Update, initial_guess,
 };
 pub use learner::{
     IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, pd_baseline,

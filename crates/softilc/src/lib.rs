@@ -16,6 +16,7 @@
 //! assert!(evaluate(&robot, &[0.1], None, None).is_err()); // says 3 values were expected
 //! ```
 
+pub mod figures;
 mod report;
 mod robot_file;
 mod run;
@@ -24,6 +25,9 @@ mod twin_plant;
 
 pub use report::{EnergyReport, ModelReport, ReportError, evaluate};
 pub use robot_file::{Robot, RobotFileError, RobotSpec, coordinate_names, load_robot, parse_robot};
-pub use run::{BaselineSummary, IterationSummary, RunOptions, RunSummary, Summary, run_scenario};
+pub use run::{
+    BaselineSummary, IterationSummary, RunOptions, RunSummary, SpeedPoint, SpeedSeriesSummary,
+    Summary, run_scenario, run_speed_series,
+};
 pub use scenario::{Scenario, ScenarioError, ScenarioSpec, load_scenario};
 pub use twin_plant::TwinPlant;

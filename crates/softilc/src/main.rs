@@ -81,13 +81,32 @@ fn run(cli: Cli) -> Result<()> {
             quiet,
         } => {
             let scenario = softilc::load_scenario(&scenario)?;
-            let summary = softilc::run_scenario(
-                &scenario,
-                &softilc::RunOptions {
-                    out: out.clone(),
-                    quiet,
-                },
-            )?;
+            let options = softilc::RunOptions {
+                out: out.clone(),
+                quiet,
+            };
+            if !scenario.spec.speed_series.is_empty() {
+                let series = softilc::run_speed_series(&scenario, &options)?;
+                if !quiet {
+                    for p in &series.speed_series {
+                        eprintln!(
+                            "{}: t_f = {} s: {} after {} iterations (RMS {:.5}, PD {:.5})",
+                            series.scenario,
+                            p.duration,
+                            if p.converged {
+                                "converged"
+                            } else {
+                                "not converged"
+                            },
+                            p.iterations,
+                            p.rms_final.unwrap_or(f64::NAN),
+                            p.pd_rms.unwrap_or(f64::NAN)
+                        );
+                    }
+                }
+                return Ok(());
+            }
+            let summary = softilc::run_scenario(&scenario, &options)?;
             if !quiet {
                 let last = summary.per_iteration.last().map_or(f64::NAN, |r| r.rms);
                 eprintln!(

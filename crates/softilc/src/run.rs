@@ -1,13 +1,18 @@
 //! Running a scenario: every controller on the twin, results written as they arrive.
 
+use crate::figures;
+use crate::robot_file::coordinate_names;
 use crate::scenario::{ControllerSetup, Scenario};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
-use ilc::{ErrorMetrics, IterationReport, Learner, Reference, TrialData, initial_guess};
+use ilc::{ErrorMetrics, IterationReport, Learner, PdGains, Reference, TrialData, initial_guess};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use kinematics::{OutputMap, Parametrization};
 use nalgebra::DVector;
 use serde::Serialize;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// One iteration in `summary.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -45,6 +50,9 @@ pub struct RunSummary {
     pub per_iteration: Vec<IterationSummary>,
     /// Why the run stopped early, if it did (diverged, trial failed).
     pub error: Option<String>,
+    /// The RMS column of `per_iteration`, for the figures.
+    #[serde(skip)]
+    pub rms: Vec<f64>,
 }
 
 /// PD baseline figures.
@@ -88,7 +96,7 @@ pub struct Summary {
 pub struct RunOptions {
     /// Output folder (created).
     pub out: PathBuf,
-    /// No progress lines.
+    /// No progress bar or lines.
     pub quiet: bool,
 }
 
@@ -153,12 +161,367 @@ fn summary_of(report: &IterationReport) -> IterationSummary {
     }
 }
 
-/// Runs every controller of `scenario` on its twin, writing `summary.json` and
-/// `traces/CONTROLLER/iteration-NN.csv` into `options.out` as each trial ends.
+/// How a run reports progress on stderr: a bar on a terminal, one line per iteration when
+/// stderr is a pipe or file (logs, CI), nothing with `--quiet`.
+enum Progress {
+    Bar(ProgressBar),
+    Lines,
+    Quiet,
+}
+
+impl Progress {
+    fn start(
+        quiet: bool,
+        bars: &MultiProgress,
+        scenario: &str,
+        controller: &str,
+        iterations: usize,
+    ) -> Self {
+        if quiet {
+            return Progress::Quiet;
+        }
+        if !std::io::stderr().is_terminal() {
+            return Progress::Lines;
+        }
+        let bar = bars.add(ProgressBar::new(iterations as u64));
+        bar.set_style(
+            ProgressStyle::with_template("{prefix} [{bar:24}] j {pos}/{len}  {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(format!("{scenario:>16} {controller:<16}"));
+        Progress::Bar(bar)
+    }
+
+    fn iteration(&self, prefix: (&str, &str), report: &IterationReport) {
+        let sigma = report
+            .contraction
+            .map_or(String::new(), |s| format!("  σ̄ {s:.3}"));
+        let figures = format!(
+            "RMS {:.5}  max {:.5}{sigma}",
+            report.metrics.rms, report.metrics.max_error
+        );
+        match self {
+            Progress::Bar(bar) => {
+                bar.set_position(report.iteration as u64 + 1);
+                bar.set_message(figures);
+            }
+            Progress::Lines => eprintln!(
+                "{:>16} {:<16} j = {:>2}  {figures}",
+                prefix.0, prefix.1, report.iteration
+            ),
+            Progress::Quiet => {}
+        }
+    }
+
+    /// A line that stays (warnings, the outcome), above the bar if there is one.
+    fn note(&self, line: String) {
+        match self {
+            Progress::Bar(bar) => bar.println(line),
+            Progress::Lines => eprintln!("{line}"),
+            Progress::Quiet => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Progress::Bar(bar) = self {
+            bar.finish();
+        }
+    }
+}
+
+/// Axis labels of the output components.
+fn output_labels(scenario: &Scenario, p: usize) -> Vec<String> {
+    let model = &scenario.robot.model;
+    let unit = |name: &str| {
+        if name.starts_with('δ') {
+            format!("{name} (m)")
+        } else if name.starts_with('φ') || name.starts_with('θ') || name.starts_with('Σ') {
+            format!("{name} (rad)")
+        } else {
+            name.to_owned()
+        }
+    };
+    match &scenario.robot.output {
+        OutputMap::Identity => coordinate_names(model).iter().map(|n| unit(n)).collect(),
+        OutputMap::Sum => {
+            let delta = model.segments().first().is_some_and(|s| {
+                matches!(
+                    s.segment.parametrization(),
+                    Parametrization::DeltaPcc { .. }
+                )
+            });
+            let names = if delta {
+                ["ΣΔx", "ΣΔy", "δL"]
+            } else {
+                ["φ", "Σθ", "δL"]
+            };
+            names.iter().map(|n| unit(n)).collect()
+        }
+        OutputMap::TipPosition => ["x (m)", "y (m)", "z (m)"].map(String::from).to_vec(),
+        OutputMap::Linear(_) => (0..p).map(|i| format!("y{i}")).collect(),
+    }
+}
+
+fn columns(v: &[DVector<f64>]) -> Vec<Vec<f64>> {
+    v.iter().map(|x| x.iter().copied().collect()).collect()
+}
+
+/// `figures/rms`: every controller's learning curve, the PD RMS and the tolerance.
+fn draw_rms(dir: &Path, summary: &Summary, tolerance: f64) -> Result<()> {
+    let series: Vec<figures::RmsSeries<'_>> = summary
+        .runs
+        .iter()
+        .map(|r| figures::RmsSeries {
+            label: &r.controller,
+            rms: &r.rms,
+        })
+        .collect();
+    figures::rms_figure(
+        &dir.join("rms"),
+        &format!("{}: RMS error per iteration", summary.scenario),
+        &series,
+        summary.pd_baseline.map(|b| b.rms),
+        Some(tolerance),
+    )
+}
+
+/// `figures/tracking` and `figures/backbone` of the scenario's controller's last trial (and
+/// the PD trial beside it).
+fn draw_last_trial(
+    dir: &Path,
+    scenario: &Scenario,
+    reference: &Reference,
+    last: &TrialData,
+    pd: Option<&TrialData>,
+) -> Result<()> {
+    let p = reference.y.first().map_or(0, DVector::len);
+    let y = columns(&last.y);
+    let pd_y = pd.map(|t| columns(&t.y));
+    let mut outputs: Vec<(&str, &[Vec<f64>])> = vec![("ILC, last iteration", &y)];
+    if let Some(pd_y) = &pd_y {
+        outputs.push(("PD", pd_y));
+    }
+    let name = &scenario.spec.name;
+    figures::tracking_figure(
+        &dir.join("tracking"),
+        &format!("{name}: output against the reference"),
+        &reference.time,
+        &columns(&reference.y),
+        &outputs,
+        &output_labels(scenario, p),
+    )?;
+    let chain = scenario.robot.model.chain();
+    let samples = last.q.len();
+    let snapshots = 8.min(samples);
+    let shapes: Vec<(f64, Vec<[f64; 3]>)> = (0..snapshots)
+        .map(|i| {
+            let k = if snapshots > 1 {
+                i * (samples - 1) / (snapshots - 1)
+            } else {
+                0
+            };
+            let points = chain
+                .backbone(last.q[k].as_slice(), 20)
+                .iter()
+                .map(|v| [v.x, v.y, v.z])
+                .collect();
+            (last.time[k], points)
+        })
+        .collect();
+    figures::backbone_figure(
+        &dir.join("backbone"),
+        &format!("{name}: backbone, last iteration"),
+        &shapes,
+    )
+}
+
+/// What every job of one scenario run shares.
+struct RunContext<'a> {
+    scenario: &'a Scenario,
+    twin: &'a sim::Twin,
+    trajectory: &'a sim::Trajectory,
+    reference: &'a Reference,
+    model: &'a ilc::LearningModel,
+    out: &'a Path,
+    quiet: bool,
+    lambda: f64,
+    bars: &'a MultiProgress,
+    state: &'a Mutex<State>,
+}
+
+/// The summary being written and what the figures need, behind one lock.
+struct State {
+    summary: Summary,
+    last_trial: Option<TrialData>,
+    pd_trial: Option<TrialData>,
+}
+
+impl RunContext<'_> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, State> {
+        // A panicking job cannot leave the summary half-written: every write is a whole file.
+        self.state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn save(&self, summary: &Summary) -> Result<()> {
+        write_atomically(
+            &self.out.join("summary.json"),
+            &serde_json::to_vec_pretty(summary).context("serialising the summary")?,
+        )
+    }
+
+    /// Controller `index`'s whole learning run.
+    fn learn(&self, index: usize, setup: ControllerSetup, inertia_bound: f64) -> Result<()> {
+        let ControllerSetup {
+            name,
+            law,
+            initial_guess: guess,
+        } = setup;
+        let acceleration_weight = law.acceleration_weight;
+        let learner = Learner {
+            model: self.model.clone(),
+            law,
+            reference: self.reference.clone(),
+            stop: self.scenario.stop_rule(),
+            q_filter: self
+                .scenario
+                .spec
+                .controller
+                .q_filter_hz
+                .and_then(|hz| ilc::QFilter::new(hz, self.twin.settings.sample_period)),
+            lambda: self.lambda,
+            inertia_bound,
+        };
+        let mut plant = TwinPlant {
+            twin: self.twin.clone(),
+            reference: self.trajectory.clone(),
+        };
+        let trace_dir = self.out.join("traces").join(&name);
+        std::fs::create_dir_all(&trace_dir)
+            .with_context(|| format!("creating {}", trace_dir.display()))?;
+        let u0 = match initial_guess(guess, self.model, self.reference) {
+            Ok(u) => u,
+            Err(e) => {
+                let mut state = self.lock();
+                state.summary.runs[index].error = Some(format!("initial guess: {e}"));
+                return self.save(&state.summary);
+            }
+        };
+        let scenario_name = self.scenario.spec.name.as_str();
+        let progress = Progress::start(
+            self.quiet,
+            self.bars,
+            scenario_name,
+            &name,
+            self.scenario.stop_rule().max_iterations.max(1),
+        );
+        let result = learner.run(&mut plant, u0, |report, trial, input| {
+            let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
+            write_trace(&path, self.reference, trial, input).map_err(|e| format!("{e:#}"))?;
+            {
+                let mut state = self.lock();
+                let State {
+                    summary,
+                    last_trial,
+                    ..
+                } = &mut *state;
+                let run = &mut summary.runs[index];
+                run.per_iteration.push(summary_of(report));
+                run.rms.push(report.metrics.rms);
+                run.iterations = run.per_iteration.len();
+                if index == 0 {
+                    summary.per_iteration = run.per_iteration.clone();
+                    summary.iterations = run.iterations;
+                    *last_trial = Some(trial.clone());
+                }
+                self.save(summary).map_err(|e| format!("{e:#}"))?;
+            }
+            progress.iteration((scenario_name, &name), report);
+            if acceleration_weight != 0.0 && report.contraction.is_some_and(|s| s >= 1.0) {
+                progress.note(format!(
+                    "{:>16} {name:<16} warning: σ̄ = {:.3} ≥ 1 at j = {}, eq. (27) does not hold; convergence is not guaranteed",
+                    "",
+                    report.contraction.unwrap_or(0.0),
+                    report.iteration
+                ));
+            }
+            Ok(())
+        });
+        progress.finish();
+        if let Err(e) = &result {
+            progress.note(format!("{scenario_name:>16} {name:<16} stopped: {e}"));
+        }
+        let mut state = self.lock();
+        let summary = &mut state.summary;
+        match result {
+            Ok(outcome) => summary.runs[index].converged = outcome.converged,
+            Err(e) => summary.runs[index].error = Some(e.to_string()),
+        }
+        if index == 0 {
+            summary.converged = summary.runs[0].converged;
+        }
+        self.save(summary)?;
+        draw_rms(
+            &self.out.join("figures"),
+            summary,
+            self.scenario.stop_rule().tolerance,
+        )
+    }
+
+    /// The PD baseline trial.
+    fn baseline(&self, gains: PdGains) -> Result<()> {
+        let mut plant = TwinPlant {
+            twin: self.twin.clone(),
+            reference: self.trajectory.clone(),
+        };
+        let name = &self.scenario.spec.name;
+        let controls = self.model.controls();
+        match ilc::pd_baseline(&mut plant, self.reference, controls, gains, self.lambda) {
+            Ok((m, trial)) => {
+                let zero = vec![DVector::zeros(controls); self.reference.len()];
+                write_trace(
+                    &self.out.join("traces").join("pd.csv"),
+                    self.reference,
+                    &trial,
+                    &zero,
+                )?;
+                if !self.quiet {
+                    eprintln!(
+                        "{name:>16} {:<16} RMS {:.5}  max {:.5}",
+                        "pd", m.rms, m.max_error
+                    );
+                }
+                let mut state = self.lock();
+                state.summary.pd_baseline = Some(BaselineSummary {
+                    kp: gains.kp,
+                    kv: gains.kv,
+                    rms: m.rms,
+                    max_error: m.max_error,
+                    final_error: m.final_error,
+                });
+                state.pd_trial = Some(trial);
+                self.save(&state.summary)
+            }
+            Err(e) => {
+                eprintln!("{name:>16} {:<16} PD baseline failed: {e}", "pd");
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Runs every controller of `scenario` (and the PD baseline) on its twin, each on its own
+/// thread, writing `summary.json` and `traces/CONTROLLER/iteration-NN.csv` into `options.out`
+/// as each trial ends, and `figures/{rms,tracking,backbone}.{png,svg}` as runs end. Results do
+/// not depend on the scheduling: every trial's noise is drawn from (seed, iteration).
 pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary> {
     let out = &options.out;
-    std::fs::create_dir_all(out.join("traces"))
-        .with_context(|| format!("creating {}", out.display()))?;
+    let figure_dir = out.join("figures");
+    for dir in [out.join("traces"), figure_dir.clone()] {
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let twin = scenario
         .twin()
         .map_err(anyhow::Error::msg)
@@ -173,146 +536,173 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         .desired_configurations(&reference)
         .map(|[q, _, _]| q)
         .unwrap_or_else(|_| reference.y.clone());
-    let mut summary = Summary {
+    let controllers = scenario.controllers();
+    let summary = Summary {
         scenario: scenario.spec.name.clone(),
         description: scenario.spec.description.clone(),
         converged: false,
         iterations: 0,
         per_iteration: Vec::new(),
-        runs: Vec::new(),
+        runs: controllers
+            .iter()
+            .map(|c| RunSummary {
+                controller: c.name.clone(),
+                initial_guess: format!("{:?}", c.initial_guess),
+                law: format!("{:?}", c.law),
+                converged: false,
+                iterations: 0,
+                per_iteration: Vec::new(),
+                error: None,
+                rms: Vec::new(),
+            })
+            .collect(),
         pd_baseline: None,
         complete: false,
     };
+    let state = Mutex::new(State {
+        summary,
+        last_trial: None,
+        pd_trial: None,
+    });
+    let bars = MultiProgress::new();
+    let context = RunContext {
+        scenario,
+        twin: &twin,
+        trajectory: &trajectory,
+        reference: &reference,
+        model: &model,
+        out,
+        quiet: options.quiet,
+        lambda: scenario.spec.controller.lambda.unwrap_or(1.0),
+        bars: &bars,
+        state: &state,
+    };
+    context.save(&context.lock().summary)?;
+    let results: Vec<Result<()>> = std::thread::scope(|scope| {
+        let context = &context;
+        let mut jobs = Vec::new();
+        for (index, setup) in controllers.into_iter().enumerate() {
+            let inertia_bound = match setup.law.gain {
+                ilc::LearningGain::Paper {
+                    inertia_bound: Some(b),
+                    ..
+                } => b,
+                _ => model.inertia_bound(&desired),
+            };
+            jobs.push(scope.spawn(move || context.learn(index, setup, inertia_bound)));
+        }
+        if let Some(gains) = scenario.baseline() {
+            jobs.push(scope.spawn(move || context.baseline(gains)));
+        }
+        jobs.into_iter()
+            .map(|job| {
+                job.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a controller's run panicked")))
+            })
+            .collect()
+    });
     let summary_path = out.join("summary.json");
-    let save = |s: &Summary| {
+    let mut state = state
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    state.summary.complete = results.iter().all(Result::is_ok);
+    write_atomically(
+        &summary_path,
+        &serde_json::to_vec_pretty(&state.summary).context("serialising the summary")?,
+    )?;
+    results.into_iter().collect::<Result<Vec<()>>>()?;
+    draw_rms(&figure_dir, &state.summary, scenario.stop_rule().tolerance)?;
+    if let Some(last) = &state.last_trial {
+        draw_last_trial(
+            &figure_dir,
+            scenario,
+            &reference,
+            last,
+            state.pd_trial.as_ref(),
+        )?;
+    }
+    Ok(state.summary)
+}
+
+/// One duration of a speed series in `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpeedPoint {
+    /// Reference duration (s).
+    pub duration: f64,
+    /// The run's folder, relative to the series' output folder.
+    pub folder: String,
+    /// Whether the scenario's controller converged.
+    pub converged: bool,
+    /// Its trial count.
+    pub iterations: usize,
+    /// Its RMS at `j = 0`.
+    pub rms_first: Option<f64>,
+    /// Its last RMS.
+    pub rms_final: Option<f64>,
+    /// PD baseline RMS, where the scenario has one.
+    pub pd_rms: Option<f64>,
+    /// Why the run stopped early, if it did.
+    pub error: Option<String>,
+}
+
+/// `summary.json` of a speed series: the scenario replayed at several durations.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpeedSeriesSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Its description.
+    pub description: String,
+    /// One entry per duration, fastest first, as each run ends.
+    pub speed_series: Vec<SpeedPoint>,
+    /// False while the series is still going.
+    pub complete: bool,
+}
+
+/// Runs `scenario` once per duration of its `speed_series` (fastest first) into
+/// `options.out/duration-D s/`, with `options.out/summary.json` rewritten after every run.
+pub fn run_speed_series(scenario: &Scenario, options: &RunOptions) -> Result<SpeedSeriesSummary> {
+    let out = &options.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut durations = scenario.spec.speed_series.clone();
+    durations.sort_by(f64::total_cmp);
+    let mut series = SpeedSeriesSummary {
+        scenario: scenario.spec.name.clone(),
+        description: scenario.spec.description.clone(),
+        speed_series: Vec::new(),
+        complete: false,
+    };
+    let path = out.join("summary.json");
+    let save = |s: &SpeedSeriesSummary| {
         write_atomically(
-            &summary_path,
+            &path,
             &serde_json::to_vec_pretty(s).expect("summary serialises"),
         )
     };
-    let lambda = scenario.spec.controller.lambda.unwrap_or(1.0);
-    for (index, setup) in scenario.controllers().into_iter().enumerate() {
-        let ControllerSetup {
-            name,
-            law,
-            initial_guess: guess,
-        } = setup;
-        let inertia_bound = match law.gain {
-            ilc::LearningGain::Paper {
-                inertia_bound: Some(b),
-                ..
-            } => b,
-            _ => model.inertia_bound(&desired),
-        };
-        let learner = Learner {
-            model: model.clone(),
-            law,
-            reference: reference.clone(),
-            stop: scenario.stop_rule(),
-            q_filter: scenario
-                .spec
-                .controller
-                .q_filter_hz
-                .and_then(|hz| ilc::QFilter::new(hz, twin.settings.sample_period)),
-            lambda,
-            inertia_bound,
-        };
-        let mut plant = TwinPlant {
-            twin: twin.clone(),
-            reference: trajectory.clone(),
-        };
-        let trace_dir = out.join("traces").join(&name);
-        std::fs::create_dir_all(&trace_dir)
-            .with_context(|| format!("creating {}", trace_dir.display()))?;
-        summary.runs.push(RunSummary {
-            controller: name.clone(),
-            initial_guess: format!("{guess:?}"),
-            law: format!("{law:?}"),
-            converged: false,
-            iterations: 0,
-            per_iteration: Vec::new(),
-            error: None,
+    save(&series)?;
+    for duration in durations {
+        let retimed = scenario.with_duration(duration)?;
+        let folder = format!("duration-{duration}s");
+        let summary = run_scenario(
+            &retimed,
+            &RunOptions {
+                out: out.join(&folder),
+                quiet: options.quiet,
+            },
+        )?;
+        let main = summary.runs.first();
+        series.speed_series.push(SpeedPoint {
+            duration,
+            folder,
+            converged: summary.converged,
+            iterations: summary.iterations,
+            rms_first: summary.per_iteration.first().map(|r| r.rms),
+            rms_final: summary.per_iteration.last().map(|r| r.rms),
+            pd_rms: summary.pd_baseline.map(|b| b.rms),
+            error: main.and_then(|r| r.error.clone()),
         });
-        save(&summary)?;
-        let u0 = match initial_guess(guess, &model, &reference) {
-            Ok(u) => u,
-            Err(e) => {
-                summary.runs[index].error = Some(format!("initial guess: {e}"));
-                save(&summary)?;
-                continue;
-            }
-        };
-        let quiet = options.quiet;
-        let result = learner.run(&mut plant, u0, |report, trial, input| {
-            let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
-            write_trace(&path, &reference, trial, input).map_err(|e| format!("{e:#}"))?;
-            let run = &mut summary.runs[index];
-            run.per_iteration.push(summary_of(report));
-            run.iterations = run.per_iteration.len();
-            if index == 0 {
-                summary.per_iteration = run.per_iteration.clone();
-                summary.iterations = run.iterations;
-            }
-            save(&summary).map_err(|e| format!("{e:#}"))?;
-            if !quiet {
-                let sigma = report.contraction.map_or(String::new(), |s| format!("  σ̄ {s:.3}"));
-                eprintln!("{:>16} {:<16} j = {:>2}  RMS {:.5}  max {:.5}{sigma}", scenario.spec.name, name, report.iteration, report.metrics.rms, report.metrics.max_error);
-                if law.acceleration_weight != 0.0 && report.contraction.is_some_and(|s| s >= 1.0) {
-                    eprintln!("{:>16} {:<16} warning: σ̄ = {:.3} ≥ 1, eq. (27) does not hold; convergence is not guaranteed", "", name, report.contraction.unwrap_or(0.0));
-                }
-            }
-            Ok(())
-        });
-        let run = &mut summary.runs[index];
-        match result {
-            Ok(outcome) => run.converged = outcome.converged,
-            Err(e) => {
-                if !quiet {
-                    eprintln!("{:>16} {:<16} stopped: {e}", scenario.spec.name, name);
-                }
-                run.error = Some(e.to_string());
-            }
-        }
-        if index == 0 {
-            summary.converged = summary.runs[0].converged;
-        }
-        save(&summary)?;
+        save(&series)?;
     }
-    if let Some(gains) = scenario.baseline() {
-        let mut plant = TwinPlant {
-            twin: twin.clone(),
-            reference: trajectory.clone(),
-        };
-        match ilc::pd_baseline(&mut plant, &reference, model.controls(), gains, lambda) {
-            Ok((m, trial)) => {
-                let zero = vec![DVector::zeros(model.controls()); reference.len()];
-                write_trace(
-                    &out.join("traces").join("pd.csv"),
-                    &reference,
-                    &trial,
-                    &zero,
-                )?;
-                summary.pd_baseline = Some(BaselineSummary {
-                    kp: gains.kp,
-                    kv: gains.kv,
-                    rms: m.rms,
-                    max_error: m.max_error,
-                    final_error: m.final_error,
-                });
-                if !options.quiet {
-                    eprintln!(
-                        "{:>16} {:<16} RMS {:.5}  max {:.5}",
-                        scenario.spec.name, "pd", m.rms, m.max_error
-                    );
-                }
-            }
-            Err(e) => eprintln!(
-                "{:>16} {:<16} PD baseline failed: {e}",
-                scenario.spec.name, "pd"
-            ),
-        }
-    }
-    summary.complete = true;
-    save(&summary)?;
-    Ok(summary)
+    series.complete = true;
+    save(&series)?;
+    Ok(series)
 }

@@ -5,8 +5,8 @@ use crate::robot_file::{PayloadSpec, Robot, RobotFileError, load_robot, one, rea
 use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
 use ilc::{
-    FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, PdGains, StopMeasure,
-    StopRule,
+    FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, OutputGain, PdGains,
+    StopMeasure, StopRule,
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Deserialize;
@@ -45,6 +45,10 @@ pub struct ScenarioSpec {
     /// Sampling and integration.
     #[serde(default)]
     pub simulation: SimulationSpec,
+    /// Durations (s) to replay the whole scenario at, a speed series: each is a full run
+    /// with the reference retimed (hit windows keep their times). Empty: one run.
+    #[serde(default)]
+    pub speed_series: Vec<f64>,
 }
 
 /// Plant differences.
@@ -164,10 +168,10 @@ pub enum TermsSpec {
 pub struct ControllerSpec {
     /// Υ.
     pub gain: GainSpec,
-    /// K_P.
-    pub kp: f64,
-    /// K_V.
-    pub kv: f64,
+    /// K_P: one value, or one per output component.
+    pub kp: GainValue,
+    /// K_V: one value, or one per output component.
+    pub kv: GainValue,
     /// Weight of the acceleration term (1 = paper).
     #[serde(default = "one")]
     pub acceleration_weight: f64,
@@ -190,6 +194,39 @@ pub struct ControllerSpec {
     pub lambda: Option<f64>,
 }
 
+/// A learning-law gain as written: `10.0`, or `[10.0, 10.0, 500.0]` (one per output component).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum GainValue {
+    /// The same gain on every component.
+    Uniform(f64),
+    /// One gain per output component.
+    PerOutput(Vec<f64>),
+}
+
+impl GainValue {
+    fn to_gain(&self) -> OutputGain {
+        match self {
+            GainValue::Uniform(k) => OutputGain::Uniform(*k),
+            GainValue::PerOutput(k) => OutputGain::PerOutput(DVector::from_column_slice(k)),
+        }
+    }
+
+    fn check(&self, what: &str, outputs: usize) -> Result<(), String> {
+        match self {
+            GainValue::PerOutput(k) if k.len() != outputs => Err(format!(
+                "{what} has {} entries, the robot's output has {outputs} components",
+                k.len()
+            )),
+            GainValue::Uniform(k) if !k.is_finite() => Err(format!("{what} must be finite")),
+            GainValue::PerOutput(k) if k.iter().any(|g| !g.is_finite()) => {
+                Err(format!("{what} must be finite"))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 /// A variant: a name and the controller fields it changes.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -201,10 +238,10 @@ pub struct VariantSpec {
     pub gain: Option<GainSpec>,
     /// Changed K_P.
     #[serde(default)]
-    pub kp: Option<f64>,
+    pub kp: Option<GainValue>,
     /// Changed K_V.
     #[serde(default)]
-    pub kv: Option<f64>,
+    pub kv: Option<GainValue>,
     /// Changed acceleration weight.
     #[serde(default)]
     pub acceleration_weight: Option<f64>,
@@ -255,10 +292,13 @@ pub struct SimulationSpec {
     /// Control period (s, default 0.01).
     #[serde(default = "period")]
     pub sample_period: f64,
-    /// BDF relative tolerance (default 1e-6).
+    /// Integration method (default `Esdirk34`).
+    #[serde(default)]
+    pub method: MethodSpec,
+    /// Relative tolerance of `Esdirk34` / `Bdf` (default 1e-4).
     #[serde(default = "rtol")]
     pub rtol: f64,
-    /// BDF absolute tolerance (default 1e-8).
+    /// Absolute tolerance of `Esdirk34` / `Bdf` (default 1e-6).
     #[serde(default = "atol")]
     pub atol: f64,
     /// A `Pcc` bend below this ends a trial (rad, default 1e-4): the model is singular at 0.
@@ -274,16 +314,33 @@ fn period() -> f64 {
     0.01
 }
 fn rtol() -> f64 {
-    1e-6
+    1e-4
 }
 fn atol() -> f64 {
-    1e-8
+    1e-6
+}
+
+/// The integrator of a scenario's trials.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum MethodSpec {
+    /// ESDIRK3(4), error-controlled (the default).
+    #[default]
+    Esdirk34,
+    /// Variable-order BDF, error-controlled (needs ~100× tighter tolerances for the same accuracy).
+    Bdf,
+    /// Fixed-step RK4 with step `dt` (s), for comparison only.
+    Rk4 {
+        /// Step (s).
+        dt: f64,
+    },
 }
 
 impl Default for SimulationSpec {
     fn default() -> Self {
         Self {
             sample_period: period(),
+            method: MethodSpec::default(),
             rtol: rtol(),
             atol: atol(),
             pcc_min_bend: pcc_min_bend(),
@@ -360,7 +417,13 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
     Ok(scenario)
 }
 
-fn law_of(gain: GainSpec, kp: f64, kv: f64, w: f64, terms: Option<TermsSpec>) -> LearningLaw {
+fn law_of(
+    gain: GainSpec,
+    kp: &GainValue,
+    kv: &GainValue,
+    w: f64,
+    terms: Option<TermsSpec>,
+) -> LearningLaw {
     LearningLaw {
         gain: match gain {
             GainSpec::Paper {
@@ -377,8 +440,8 @@ fn law_of(gain: GainSpec, kp: f64, kv: f64, w: f64, terms: Option<TermsSpec>) ->
             },
             GainSpec::Identity => LearningGain::Identity,
         },
-        kp,
-        kv,
+        kp: kp.to_gain(),
+        kv: kv.to_gain(),
         acceleration_weight: w,
         feedback_terms: match terms {
             Some(TermsSpec::Direct) => FeedbackTerms::Direct,
@@ -422,6 +485,40 @@ impl Scenario {
                 sim.sample_period
             ));
         }
+        if let Some(d) = self
+            .spec
+            .speed_series
+            .iter()
+            .find(|&&d| !(d.is_finite() && d > sim.sample_period))
+        {
+            return Err(format!(
+                "speed_series durations must be finite and longer than sample_period (got {d})"
+            ));
+        }
+        let c = &self.spec.controller;
+        c.kp.check("controller kp", p)?;
+        c.kv.check("controller kv", p)?;
+        for v in &self.spec.variants {
+            if let Some(kp) = &v.kp {
+                kp.check(&format!("variant {:?} kp", v.name), p)?;
+            }
+            if let Some(kv) = &v.kv {
+                kv.check(&format!("variant {:?} kv", v.name), p)?;
+            }
+        }
+        if !(sim.rtol > 0.0 && sim.atol > 0.0) {
+            return Err(format!(
+                "simulation tolerances must be > 0 (got rtol {}, atol {})",
+                sim.rtol, sim.atol
+            ));
+        }
+        if let MethodSpec::Rk4 { dt } = sim.method
+            && !(dt > 0.0 && dt <= sim.sample_period)
+        {
+            return Err(format!(
+                "Rk4 step dt must be in (0, sample_period] (got {dt})"
+            ));
+        }
         if self.robot.model.actuation().is_none() {
             return Err("the robot has no actuation to learn".into());
         }
@@ -460,6 +557,23 @@ impl Scenario {
                 duration: *duration,
             },
         }
+    }
+
+    /// This scenario with its reference retimed to last `duration` seconds (the same path at
+    /// another speed) and no speed series of its own.
+    pub fn with_duration(&self, duration: f64) -> Result<Scenario, ScenarioError> {
+        let mut scenario = self.clone();
+        scenario.spec.speed_series.clear();
+        match &mut scenario.spec.reference {
+            ReferenceSpec::MinimumJerk { duration: d, .. }
+            | ReferenceSpec::Waypoints { duration: d, .. }
+            | ReferenceSpec::Constant { duration: d, .. } => *d = duration,
+        }
+        scenario.check().map_err(|message| ScenarioError::Invalid {
+            path: self.path.clone(),
+            message: format!("speed series at {duration} s: {message}"),
+        })?;
+        Ok(scenario)
     }
 
     /// Where the output starts (the Constant reference's `from`, else the trajectory start).
@@ -541,9 +655,16 @@ impl Scenario {
         let sim = &spec.simulation;
         let settings = SimSettings {
             sample_period: sim.sample_period,
-            integrator: Integrator::Bdf {
-                rtol: sim.rtol,
-                atol: sim.atol,
+            integrator: match sim.method {
+                MethodSpec::Esdirk34 => Integrator::Esdirk34 {
+                    rtol: sim.rtol,
+                    atol: sim.atol,
+                },
+                MethodSpec::Bdf => Integrator::Bdf {
+                    rtol: sim.rtol,
+                    atol: sim.atol,
+                },
+                MethodSpec::Rk4 { dt } => Integrator::Rk4 { dt },
             },
             pcc_min_bend: sim.pcc_min_bend,
             ..SimSettings::default()
@@ -580,7 +701,13 @@ impl Scenario {
         let c = &self.spec.controller;
         let mut out = vec![ControllerSetup {
             name: "ilc".into(),
-            law: law_of(c.gain, c.kp, c.kv, c.acceleration_weight, c.feedback_terms),
+            law: law_of(
+                c.gain,
+                &c.kp,
+                &c.kv,
+                c.acceleration_weight,
+                c.feedback_terms,
+            ),
             initial_guess: guess_of(c.initial_guess),
         }];
         for v in &self.spec.variants {
@@ -588,8 +715,8 @@ impl Scenario {
                 name: v.name.clone(),
                 law: law_of(
                     v.gain.unwrap_or(c.gain),
-                    v.kp.unwrap_or(c.kp),
-                    v.kv.unwrap_or(c.kv),
+                    v.kp.as_ref().unwrap_or(&c.kp),
+                    v.kv.as_ref().unwrap_or(&c.kv),
                     v.acceleration_weight.unwrap_or(c.acceleration_weight),
                     v.feedback_terms.or(c.feedback_terms),
                 ),

@@ -81,8 +81,8 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
 fn position_and_velocity_law() -> LearningLaw {
     LearningLaw {
         gain: LearningGain::Identity,
-        kp: 10.0,
-        kv: 0.5,
+        kp: 10.0.into(),
+        kv: 0.5.into(),
         acceleration_weight: 0.0,
         feedback_terms: FeedbackTerms::Direct,
     }
@@ -110,12 +110,12 @@ fn position_and_velocity_terms_learn_monotonically() {
 fn model_inverse_gain_meets_the_contraction_condition_and_the_papers_does_not() {
     let mi = LearningLaw {
         gain: LearningGain::ModelInverse { zeta: 0.5 },
-        kp: 25.0,
-        kv: 1.0,
+        kp: 25.0.into(),
+        kv: 1.0.into(),
         acceleration_weight: 1.0,
         feedback_terms: FeedbackTerms::ThroughGain,
     };
-    let (learner, mut plant) = setup(mi, 2);
+    let (learner, mut plant) = setup(mi.clone(), 2);
     let u0 = initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
     let out = learner
         .run(&mut plant, u0.clone(), |_, _, _| Ok(()))

@@ -35,7 +35,10 @@ fn every_shipped_scenario_loads_and_builds_its_twin() {
         assert!(!s.controllers().is_empty());
         count += 1;
     }
-    assert_eq!(count, 12, "the twelve cases of the paper");
+    assert_eq!(
+        count, 13,
+        "the twelve cases of the paper and the speed series"
+    );
 }
 
 #[test]
@@ -114,6 +117,15 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
     let trace = std::fs::read_to_string(out.join("traces/ilc/iteration-02.csv")).expect("trace");
     assert!(trace.starts_with("t,y_d0,y_d1,y_d2,y0,"));
     assert_eq!(trace.lines().count(), 502, "header and 501 samples");
+    for figure in ["rms", "tracking", "backbone"] {
+        let png = std::fs::read(out.join(format!("figures/{figure}.png"))).expect("png");
+        assert!(
+            png.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{figure}.png is a PNG"
+        );
+        let svg = std::fs::read_to_string(out.join(format!("figures/{figure}.svg"))).expect("svg");
+        assert!(svg.contains("<polyline"), "{figure}.svg has data lines");
+    }
 }
 
 #[test]
@@ -146,4 +158,88 @@ fn a_failing_run_keeps_what_it_recorded_and_says_why() {
         "earlier iterations are kept"
     );
     assert!(out.join("traces/ilc/iteration-00.csv").exists());
+}
+
+#[test]
+fn gains_may_be_given_per_output_component_and_their_length_is_checked() {
+    let dir = temp_dir("gains");
+    let track = std::fs::read_to_string(short_track(&dir, 2)).expect("track");
+    let file = dir.join("per-output.ron");
+    std::fs::write(
+        &file,
+        track.replace(
+            "kp: 10.0, kv: 0.5",
+            "kp: [10.0, 10.0, 500.0], kv: [0.5, 0.5, 25.0]",
+        ),
+    )
+    .expect("write");
+    let s = softilc::load_scenario(&file).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        s.controllers()[0].law.kp,
+        ilc::OutputGain::PerOutput(nalgebra::DVector::from_vec(vec![10.0, 10.0, 500.0]))
+    );
+    std::fs::write(
+        &file,
+        track.replace("kp: 10.0, kv: 0.5", "kp: [10.0, 10.0], kv: 0.5"),
+    )
+    .expect("write");
+    let err = softilc::load_scenario(&file)
+        .expect_err("two gains for three outputs")
+        .to_string();
+    assert!(
+        err.contains("per-output.ron") && err.contains("kp has 2 entries"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_speed_series_replays_the_task_at_each_duration_into_its_own_folder() {
+    let dir = temp_dir("speed");
+    let track = std::fs::read_to_string(short_track(&dir, 2)).expect("track");
+    let file = dir.join("series.ron");
+    std::fs::write(
+        &file,
+        track.replace(
+            "variants:",
+            "baseline: (kp: 10.0, kv: 1.0), speed_series: [5.0, 2.5], variants:",
+        ),
+    )
+    .expect("write");
+    let out = dir.join("out");
+    let status = Command::new(env!("CARGO_BIN_EXE_softilc"))
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .status()
+        .expect("runs");
+    assert!(status.success());
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+            .expect("JSON");
+    assert_eq!(summary["complete"], true);
+    let points = summary["speed_series"].as_array().expect("series");
+    let durations: Vec<f64> = points
+        .iter()
+        .map(|p| p["duration"].as_f64().expect("duration"))
+        .collect();
+    assert_eq!(durations, [2.5, 5.0], "fastest first");
+    for (point, samples) in points.iter().zip([251, 501]) {
+        let folder = out.join(point["folder"].as_str().expect("folder"));
+        let trace =
+            std::fs::read_to_string(folder.join("traces/ilc/iteration-01.csv")).expect("trace");
+        assert_eq!(trace.lines().count(), samples + 1, "retimed reference");
+        assert!(point["pd_rms"].as_f64().is_some_and(|x| x > 0.0));
+        assert!(point["rms_final"].as_f64().is_some_and(|x| x > 0.0));
+    }
+    std::fs::write(
+        &file,
+        track.replace("variants:", "speed_series: [0.001], variants:"),
+    )
+    .expect("write");
+    let err = softilc::load_scenario(&file)
+        .expect_err("shorter than a sample")
+        .to_string();
+    assert!(err.contains("speed_series"), "{err}");
 }
