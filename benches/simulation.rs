@@ -31,6 +31,17 @@ fn simulation_benches(c: &mut Criterion) {
         })
     });
 
+    // The same trial on the integrator this replaced (BDF at 1e-6 / 1e-8, equal accuracy), as
+    // the baseline of the speed-up.
+    let mut bdf = twin.clone();
+    bdf.settings.integrator = sim::Integrator::Bdf {
+        rtol: 1e-6,
+        atol: 1e-8,
+    };
+    c.bench_function("trial/2pcc-bdf-baseline", |b| {
+        b.iter(|| bdf.run_trial(0, black_box(&input), None).map(|r| r.q.len()))
+    });
+
     let zero = vec![DVector::zeros(3); samples];
     c.bench_function("trial/2pcc-from-rest", |b| {
         b.iter(|| twin.run_trial(0, black_box(&zero), None).map(|r| r.q.len()))
