@@ -111,7 +111,9 @@ fn experiment() -> Result<()> {
             });
         }
     });
-    let failed = failed.into_inner().unwrap_or_default();
+    let failed = failed
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     eprintln!(
         "{} scenario(s) in {:.1} s; results in out/",
         names.len(),
@@ -157,8 +159,11 @@ fn run_one(bin: &Path, name: &str, quiet: bool, pipe: bool) -> Result<()> {
         .spawn()
         .with_context(|| format!("running {}", bin.display()))?;
     if let Some(stderr) = child.stderr.take() {
-        for line in std::io::BufReader::new(stderr).lines() {
-            eprintln!("{}", line.context("reading the run's output")?);
+        // Bytes, not `lines()`: a non-UTF-8 line is shown lossily instead of ending the read
+        // (which would leave the child blocked on a full pipe).
+        for line in std::io::BufReader::new(stderr).split(b'\n') {
+            let Ok(line) = line else { break };
+            eprintln!("{}", String::from_utf8_lossy(&line));
         }
     }
     let status = child.wait().context("waiting for the run")?;
@@ -307,7 +312,9 @@ fn results() -> Result<()> {
         beats.join("; ")
     ));
     let mut speed_table = String::new();
-    let points: Vec<(f64, Option<f64>, Option<f64>, bool)> = series
+    // (duration, ILC final RMS, PD RMS, converged, iterations) per point of the series.
+    type Point = (f64, Option<f64>, Option<f64>, bool, u64);
+    let points: Vec<Point> = series
         .get("speed-series")
         .and_then(|s| s["speed_series"].as_array())
         .map(|v| {
@@ -318,18 +325,19 @@ fn results() -> Result<()> {
                         p["rms_final"].as_f64(),
                         p["pd_rms"].as_f64(),
                         p["converged"].as_bool().unwrap_or(false),
+                        p["iterations"].as_u64().unwrap_or(0),
                     )
                 })
                 .collect()
         })
         .unwrap_or_default();
     if !points.is_empty() {
-        speed_table.push_str("| duration (s) | ILC converged | ILC final RMS | PD RMS | PD − ILC | PD / ILC |\n|---|---|---|---|---|---|\n");
-        for &(d, ilc, pd, conv) in &points {
+        speed_table.push_str("| duration (s) | ILC converged | iterations | ILC final RMS | PD RMS | PD − ILC | PD / ILC |\n|---|---|---|---|---|---|---|\n");
+        for &(d, ilc, pd, conv, its) in &points {
             let gap = ilc.zip(pd).map(|(i, p)| p - i);
             let ratio = ilc.zip(pd).map(|(i, p)| p / i);
             speed_table.push_str(&format!(
-                "| {d} | {} | {} | {} | {} | {} |\n",
+                "| {d} | {} | {its} | {} | {} | {} | {} |\n",
                 if conv { "yes" } else { "no" },
                 fmt(ilc),
                 fmt(pd),
@@ -339,32 +347,33 @@ fn results() -> Result<()> {
         }
     }
     // Fastest first: "more so" means the gap PD − ILC grows as the duration shrinks.
-    let gaps: Vec<f64> = points
+    let compared: Vec<(f64, f64, f64)> = points
         .iter()
-        .filter_map(|&(_, i, p, _)| i.zip(p).map(|(i, p)| p - i))
+        .filter_map(|&(d, i, p, _, _)| i.zip(p).map(|(i, p)| (d, p - i, p / i)))
         .collect();
-    let ratios: Vec<f64> = points
-        .iter()
-        .filter_map(|&(_, i, p, _)| i.zip(p).map(|(i, p)| p / i))
-        .collect();
-    let gap_grows = gaps.len() >= 3 && gaps.windows(2).all(|w| w[0] > w[1]);
-    let ratio_grows = ratios.len() >= 3 && ratios.windows(2).all(|w| w[0] > w[1]);
-    let (fast, slow) = (points.first(), points.last());
-    claims.push_str(&format!(
-        "| … more so at higher speed | {} | speed series ({} durations): PD − ILC {} at {} s vs {} at {} s; PD / ILC {} vs {} |\n",
-        match (gap_grows, ratio_grows) {
-            (true, true) => "yes",
-            (true, false) | (false, true) => "partly",
-            (false, false) => "no",
-        },
-        points.len(),
-        fmt(gaps.first().copied()),
-        fast.map_or(f64::NAN, |p| p.0),
-        fmt(gaps.last().copied()),
-        slow.map_or(f64::NAN, |p| p.0),
-        ratios.first().map_or("—".into(), |r| format!("{r:.1}×")),
-        ratios.last().map_or("—".into(), |r| format!("{r:.1}×")),
-    ));
+    let grows = |pick: fn(&(f64, f64, f64)) -> f64| {
+        compared.len() >= 3 && compared.windows(2).all(|w| pick(&w[0]) > pick(&w[1]))
+    };
+    match (compared.first(), compared.last()) {
+        (Some(fast), Some(slow)) if compared.len() >= 3 => claims.push_str(&format!(
+            "| … more so at higher speed | {} | speed series ({} durations): PD − ILC {:.4} at {} s vs {:.4} at {} s; PD / ILC {:.1}× vs {:.1}× |\n",
+            match (grows(|c| c.1), grows(|c| c.2)) {
+                (true, true) => "yes",
+                (true, false) | (false, true) => "partly",
+                (false, false) => "no",
+            },
+            compared.len(),
+            fast.1,
+            fast.0,
+            slow.1,
+            slow.0,
+            fast.2,
+            slow.2,
+        )),
+        _ => claims.push_str(
+            "| … more so at higher speed | not measured | `speed-series` has fewer than three durations with both ILC and PD figures |\n",
+        ),
+    }
     let dist = main_run("disturbance", "ilc");
     let hit = dist.as_ref().map(|r| {
         let rms = &r.rms;

@@ -149,6 +149,7 @@ fn implicit_methods_agree_with_small_step_rk4() {
     };
     let rk4 = run(Integrator::Rk4 { dt: 5e-5 });
     let worst = |a: &sim::TrialRecord| {
+        assert_eq!(a.q.len(), rk4.q.len(), "every sample recorded");
         a.q.iter()
             .zip(&rk4.q)
             .map(|(x, y)| (x - y).amax())

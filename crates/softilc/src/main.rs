@@ -102,6 +102,9 @@ fn run(cli: Cli) -> Result<()> {
                             p.rms_final.unwrap_or(f64::NAN),
                             p.pd_rms.unwrap_or(f64::NAN)
                         );
+                        if let Some(e) = &p.error {
+                            eprintln!("{}: t_f = {} s: {e}", series.scenario, p.duration);
+                        }
                     }
                 }
                 return Ok(());

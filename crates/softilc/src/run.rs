@@ -87,6 +87,8 @@ pub struct Summary {
     pub runs: Vec<RunSummary>,
     /// PD baseline, where the scenario has one.
     pub pd_baseline: Option<BaselineSummary>,
+    /// Why the PD baseline failed, if it did.
+    pub pd_error: Option<String>,
     /// False while the run is still going (the file is rewritten after every iteration).
     pub complete: bool,
 }
@@ -236,7 +238,7 @@ fn output_labels(scenario: &Scenario, p: usize) -> Vec<String> {
     let unit = |name: &str| {
         if name.starts_with('δ') {
             format!("{name} (m)")
-        } else if name.starts_with('φ') || name.starts_with('θ') || name.starts_with('Σ') {
+        } else if name.starts_with('φ') || name.starts_with('θ') || name.starts_with("Σθ") {
             format!("{name} (rad)")
         } else {
             name.to_owned()
@@ -267,23 +269,41 @@ fn columns(v: &[DVector<f64>]) -> Vec<Vec<f64>> {
     v.iter().map(|x| x.iter().copied().collect()).collect()
 }
 
-/// `figures/rms`: every controller's learning curve, the PD RMS and the tolerance.
-fn draw_rms(dir: &Path, summary: &Summary, tolerance: f64) -> Result<()> {
-    let series: Vec<figures::RmsSeries<'_>> = summary
-        .runs
-        .iter()
-        .map(|r| figures::RmsSeries {
-            label: &r.controller,
-            rms: &r.rms,
-        })
-        .collect();
-    figures::rms_figure(
-        &dir.join("rms"),
-        &format!("{}: RMS error per iteration", summary.scenario),
-        &series,
-        summary.pd_baseline.map(|b| b.rms),
-        Some(tolerance),
-    )
+/// What `figures/rms` shows, copied out of the summary so that drawing holds no lock.
+struct RmsCurves {
+    title: String,
+    curves: Vec<(String, Vec<f64>)>,
+    pd_rms: Option<f64>,
+}
+
+impl RmsCurves {
+    fn of(summary: &Summary) -> Self {
+        Self {
+            title: format!("{}: RMS error per iteration", summary.scenario),
+            curves: summary
+                .runs
+                .iter()
+                .map(|r| (r.controller.clone(), r.rms.clone()))
+                .collect(),
+            pd_rms: summary.pd_baseline.map(|b| b.rms),
+        }
+    }
+
+    /// `figures/rms`: every controller's learning curve, the PD RMS and the tolerance.
+    fn draw(&self, dir: &Path, tolerance: f64) -> Result<()> {
+        let series: Vec<figures::RmsSeries<'_>> = self
+            .curves
+            .iter()
+            .map(|(label, rms)| figures::RmsSeries { label, rms })
+            .collect();
+        figures::rms_figure(
+            &dir.join("rms"),
+            &self.title,
+            &series,
+            self.pd_rms,
+            Some(tolerance),
+        )
+    }
 }
 
 /// `figures/tracking` and `figures/backbone` of the scenario's controller's last trial (and
@@ -348,6 +368,8 @@ struct RunContext<'a> {
     lambda: f64,
     bars: &'a MultiProgress,
     state: &'a Mutex<State>,
+    /// Held while a figure is drawn: two jobs never write the same file at once.
+    drawing: &'a Mutex<()>,
 }
 
 /// The summary being written and what the figures need, behind one lock.
@@ -363,6 +385,33 @@ impl RunContext<'_> {
         self.state
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// A line on stderr, above the progress bars if they are drawn; nothing with `--quiet`.
+    fn say(&self, line: String) {
+        if self.quiet {
+            return;
+        }
+        if std::io::stderr().is_terminal() {
+            self.bars
+                .println(&line)
+                .unwrap_or_else(|_| eprintln!("{line}"));
+        } else {
+            eprintln!("{line}");
+        }
+    }
+
+    /// Draws the learning curves; a figure that cannot be drawn is reported, not fatal (the
+    /// summary and traces are already written).
+    fn draw_rms(&self, curves: &RmsCurves) {
+        let _drawing = self
+            .drawing
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let dir = self.out.join("figures");
+        if let Err(e) = curves.draw(&dir, self.scenario.stop_rule().tolerance) {
+            eprintln!("{:>16} warning: {e:#}", self.scenario.spec.name);
+        }
     }
 
     fn save(&self, summary: &Summary) -> Result<()> {
@@ -453,21 +502,21 @@ impl RunContext<'_> {
         if let Err(e) = &result {
             progress.note(format!("{scenario_name:>16} {name:<16} stopped: {e}"));
         }
-        let mut state = self.lock();
-        let summary = &mut state.summary;
-        match result {
-            Ok(outcome) => summary.runs[index].converged = outcome.converged,
-            Err(e) => summary.runs[index].error = Some(e.to_string()),
-        }
-        if index == 0 {
-            summary.converged = summary.runs[0].converged;
-        }
-        self.save(summary)?;
-        draw_rms(
-            &self.out.join("figures"),
-            summary,
-            self.scenario.stop_rule().tolerance,
-        )
+        let curves = {
+            let mut state = self.lock();
+            let summary = &mut state.summary;
+            match result {
+                Ok(outcome) => summary.runs[index].converged = outcome.converged,
+                Err(e) => summary.runs[index].error = Some(e.to_string()),
+            }
+            if index == 0 {
+                summary.converged = summary.runs[0].converged;
+            }
+            self.save(summary)?;
+            RmsCurves::of(summary)
+        };
+        self.draw_rms(&curves);
+        Ok(())
     }
 
     /// The PD baseline trial.
@@ -487,12 +536,10 @@ impl RunContext<'_> {
                     &trial,
                     &zero,
                 )?;
-                if !self.quiet {
-                    eprintln!(
-                        "{name:>16} {:<16} RMS {:.5}  max {:.5}",
-                        "pd", m.rms, m.max_error
-                    );
-                }
+                self.say(format!(
+                    "{name:>16} {:<16} RMS {:.5}  max {:.5}",
+                    "pd", m.rms, m.max_error
+                ));
                 let mut state = self.lock();
                 state.summary.pd_baseline = Some(BaselineSummary {
                     kp: gains.kp,
@@ -505,8 +552,10 @@ impl RunContext<'_> {
                 self.save(&state.summary)
             }
             Err(e) => {
-                eprintln!("{name:>16} {:<16} PD baseline failed: {e}", "pd");
-                Ok(())
+                self.say(format!("{name:>16} {:<16} PD baseline failed: {e}", "pd"));
+                let mut state = self.lock();
+                state.summary.pd_error = Some(e.to_string());
+                self.save(&state.summary)
             }
         }
     }
@@ -557,6 +606,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
             })
             .collect(),
         pd_baseline: None,
+        pd_error: None,
         complete: false,
     };
     let state = Mutex::new(State {
@@ -576,6 +626,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         lambda: scenario.spec.controller.lambda.unwrap_or(1.0),
         bars: &bars,
         state: &state,
+        drawing: &Mutex::new(()),
     };
     context.save(&context.lock().summary)?;
     let results: Vec<Result<()>> = std::thread::scope(|scope| {
@@ -589,15 +640,30 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
                 } => b,
                 _ => model.inertia_bound(&desired),
             };
-            jobs.push(scope.spawn(move || context.learn(index, setup, inertia_bound)));
+            let name = setup.name.clone();
+            let job = scope.spawn(move || context.learn(index, setup, inertia_bound));
+            jobs.push((Some(index), name, job));
         }
         if let Some(gains) = scenario.baseline() {
-            jobs.push(scope.spawn(move || context.baseline(gains)));
+            let job = scope.spawn(move || context.baseline(gains));
+            jobs.push((None, "pd".to_owned(), job));
         }
         jobs.into_iter()
-            .map(|job| {
-                job.join()
-                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a controller's run panicked")))
+            .map(|(index, name, job)| {
+                job.join().unwrap_or_else(|panic| {
+                    let what = panic
+                        .downcast_ref::<String>()
+                        .cloned()
+                        .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+                        .unwrap_or_default();
+                    let message = format!("the {name} run panicked: {what}");
+                    let mut state = context.lock();
+                    match index {
+                        Some(i) => state.summary.runs[i].error = Some(message.clone()),
+                        None => state.summary.pd_error = Some(message.clone()),
+                    }
+                    Err(anyhow::anyhow!(message))
+                })
             })
             .collect()
     });
@@ -611,15 +677,22 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         &serde_json::to_vec_pretty(&state.summary).context("serialising the summary")?,
     )?;
     results.into_iter().collect::<Result<Vec<()>>>()?;
-    draw_rms(&figure_dir, &state.summary, scenario.stop_rule().tolerance)?;
-    if let Some(last) = &state.last_trial {
-        draw_last_trial(
-            &figure_dir,
-            scenario,
-            &reference,
-            last,
-            state.pd_trial.as_ref(),
-        )?;
+    // The figures are drawn after the data are safe on disk; one that fails is a warning.
+    let curves = RmsCurves::of(&state.summary);
+    let drawn = curves
+        .draw(&figure_dir, scenario.stop_rule().tolerance)
+        .and_then(|()| match &state.last_trial {
+            Some(last) => draw_last_trial(
+                &figure_dir,
+                scenario,
+                &reference,
+                last,
+                state.pd_trial.as_ref(),
+            ),
+            None => Ok(()),
+        });
+    if let Err(e) = drawn {
+        eprintln!("{:>16} warning: {e:#}", scenario.spec.name);
     }
     Ok(state.summary)
 }
@@ -675,34 +748,58 @@ pub fn run_speed_series(scenario: &Scenario, options: &RunOptions) -> Result<Spe
     let save = |s: &SpeedSeriesSummary| {
         write_atomically(
             &path,
-            &serde_json::to_vec_pretty(s).expect("summary serialises"),
+            &serde_json::to_vec_pretty(s).context("serialising the summary")?,
         )
     };
     save(&series)?;
-    for duration in durations {
-        let retimed = scenario.with_duration(duration)?;
+    // Every retimed scenario is checked before the first run starts.
+    let retimed: Vec<(f64, Scenario)> = durations
+        .iter()
+        .map(|&d| scenario.with_duration(d).map(|s| (d, s)))
+        .collect::<Result<_, _>>()?;
+    let mut failures = Vec::new();
+    for (duration, retimed) in retimed {
         let folder = format!("duration-{duration}s");
-        let summary = run_scenario(
+        let run = run_scenario(
             &retimed,
             &RunOptions {
                 out: out.join(&folder),
                 quiet: options.quiet,
             },
-        )?;
-        let main = summary.runs.first();
-        series.speed_series.push(SpeedPoint {
-            duration,
-            folder,
-            converged: summary.converged,
-            iterations: summary.iterations,
-            rms_first: summary.per_iteration.first().map(|r| r.rms),
-            rms_final: summary.per_iteration.last().map(|r| r.rms),
-            pd_rms: summary.pd_baseline.map(|b| b.rms),
-            error: main.and_then(|r| r.error.clone()),
-        });
+        );
+        let point = match run {
+            Ok(summary) => SpeedPoint {
+                duration,
+                folder,
+                converged: summary.converged,
+                iterations: summary.iterations,
+                rms_first: summary.per_iteration.first().map(|r| r.rms),
+                rms_final: summary.per_iteration.last().map(|r| r.rms),
+                pd_rms: summary.pd_baseline.map(|b| b.rms),
+                error: summary.runs.first().and_then(|r| r.error.clone()),
+            },
+            // A failed run (I/O, a panic) is recorded and the series goes on.
+            Err(e) => {
+                failures.push(format!("{duration} s: {e:#}"));
+                SpeedPoint {
+                    duration,
+                    folder,
+                    converged: false,
+                    iterations: 0,
+                    rms_first: None,
+                    rms_final: None,
+                    pd_rms: None,
+                    error: Some(format!("run failed: {e:#}")),
+                }
+            }
+        };
+        series.speed_series.push(point);
         save(&series)?;
     }
     series.complete = true;
     save(&series)?;
+    if !failures.is_empty() {
+        anyhow::bail!("speed series: {}", failures.join("; "));
+    }
     Ok(series)
 }

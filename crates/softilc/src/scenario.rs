@@ -495,6 +495,31 @@ impl Scenario {
                 "speed_series durations must be finite and longer than sample_period (got {d})"
             ));
         }
+        let mut durations = self.spec.speed_series.clone();
+        durations.sort_by(f64::total_cmp);
+        if let Some(w) = durations.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!("speed_series lists {} s twice", w[0]));
+        }
+        let mut names = vec!["ilc"];
+        for v in &self.spec.variants {
+            let plain = !v.name.is_empty()
+                && v.name != "."
+                && v.name != ".."
+                && !v.name.contains(['/', '\\']);
+            if !plain {
+                return Err(format!(
+                    "variant name {:?} must be a plain folder name (it names traces/NAME/)",
+                    v.name
+                ));
+            }
+            if names.contains(&v.name.as_str()) || v.name == "pd" {
+                return Err(format!(
+                    "variant name {:?} is used twice (\"ilc\" and \"pd\" are taken)",
+                    v.name
+                ));
+            }
+            names.push(&v.name);
+        }
         let c = &self.spec.controller;
         c.kp.check("controller kp", p)?;
         c.kv.check("controller kv", p)?;

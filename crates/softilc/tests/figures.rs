@@ -4,7 +4,6 @@
 
 use softilc::figures::{RmsSeries, backbone_figure, rms_figure, tracking_figure};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// A fresh, empty directory under the system temp dir, unique to this process and test.
 fn out_dir(test: &str) -> PathBuf {
@@ -422,48 +421,5 @@ fn unwritable_path_is_an_error_naming_the_file() {
         assert!(message.contains(&png), "the error names {png}: {message}");
     }
     assert!(!with_ext(&stem, "svg").exists());
-    clean(&dir);
-}
-
-#[test]
-fn render_time_of_one_scenario() {
-    // Not an assertion: the runner draws these once per scenario, and the budget is 0.3 s for all three.
-    let dir = out_dir("timing");
-    let (time, reference, ilc, pd) = tracking_data(2500);
-    let outputs: [(&str, &[Vec<f64>]); 2] = [("ILC", &ilc), ("PD", &pd)];
-    let curves: Vec<Vec<f64>> = (0..3)
-        .map(|c| {
-            (0..20)
-                .map(|j| 0.1 * (0.5 + 0.1 * c as f64).powi(j))
-                .collect()
-        })
-        .collect();
-    let series: Vec<RmsSeries<'_>> = curves
-        .iter()
-        .map(|rms| RmsSeries { label: "ILC", rms })
-        .collect();
-    let snapshots = shapes(8, 60);
-    let start = Instant::now();
-    rms_figure(&dir.join("rms"), "RMS", &series, Some(0.05), Some(1e-4)).expect("rms");
-    let rms = start.elapsed();
-    tracking_figure(
-        &dir.join("tracking"),
-        "Tracking",
-        &time,
-        &reference,
-        &outputs,
-        &labels(),
-    )
-    .expect("tracking");
-    let tracking = start.elapsed() - rms;
-    backbone_figure(&dir.join("backbone"), "Backbone", &snapshots).expect("backbone");
-    let total = start.elapsed();
-    println!(
-        "figures: rms {:.1} ms, tracking {:.1} ms, backbone {:.1} ms, all three {:.1} ms",
-        rms.as_secs_f64() * 1e3,
-        tracking.as_secs_f64() * 1e3,
-        (total - rms - tracking).as_secs_f64() * 1e3,
-        total.as_secs_f64() * 1e3
-    );
     clean(&dir);
 }

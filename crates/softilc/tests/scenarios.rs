@@ -147,6 +147,10 @@ fn a_failing_run_keeps_what_it_recorded_and_says_why() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
             .expect("JSON");
+    assert_eq!(
+        summary["complete"], true,
+        "a controller that failed is a finished run"
+    );
     let run = &summary["runs"][0];
     let error = run["error"].as_str().expect("the failure is recorded");
     assert!(
@@ -242,4 +246,67 @@ fn a_speed_series_replays_the_task_at_each_duration_into_its_own_folder() {
         .expect_err("shorter than a sample")
         .to_string();
     assert!(err.contains("speed_series"), "{err}");
+    std::fs::write(
+        &file,
+        track.replace("variants:", "speed_series: [2.5, 5.0, 2.5], variants:"),
+    )
+    .expect("write");
+    let err = softilc::load_scenario(&file)
+        .expect_err("one folder per duration")
+        .to_string();
+    assert!(err.contains("2.5 s twice"), "{err}");
+}
+
+#[test]
+fn variant_names_are_plain_and_distinct_folder_names() {
+    // Controllers run side by side, each writing traces/NAME/: two may not share a folder.
+    let dir = temp_dir("variant-names");
+    let track = std::fs::read_to_string(short_track(&dir, 2)).expect("track");
+    let file = dir.join("names.ron");
+    for (name, expected) in [
+        ("ilc", "used twice"),
+        ("pd", "used twice"),
+        ("../escape", "plain folder name"),
+        ("", "plain folder name"),
+    ] {
+        std::fs::write(
+            &file,
+            track.replace("(name: \"paper\"", &format!("(name: {name:?}")),
+        )
+        .expect("write");
+        let err = softilc::load_scenario(&file).expect_err(name).to_string();
+        assert!(err.contains(expected), "{name:?}: {err}");
+    }
+}
+
+#[test]
+fn progress_is_a_line_per_iteration_off_a_terminal_and_nothing_when_quiet() {
+    // Under test stderr is a pipe, so the run prints lines (a terminal gets a bar instead).
+    let dir = temp_dir("progress");
+    let scenario = short_track(&dir, 2);
+    let run = |quiet: bool| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_softilc"));
+        cmd.arg("run")
+            .arg(&scenario)
+            .arg("--out")
+            .arg(dir.join(if quiet { "quiet" } else { "loud" }));
+        if quiet {
+            cmd.arg("--quiet");
+        }
+        let out = cmd.output().expect("runs");
+        assert!(out.status.success());
+        String::from_utf8(out.stderr).expect("utf-8")
+    };
+    let loud = run(false);
+    for line in [
+        "ilc              j =  0  RMS",
+        "ilc              j =  1  RMS",
+    ] {
+        assert!(loud.contains(line), "missing {line:?} in\n{loud}");
+    }
+    assert!(
+        loud.contains("paper") && loud.contains("warning: σ̄"),
+        "{loud}"
+    );
+    assert_eq!(run(true), "", "--quiet prints nothing");
 }
