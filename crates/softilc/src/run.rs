@@ -227,7 +227,8 @@ impl Progress {
 
     fn finish(&self) {
         if let Progress::Bar(bar) = self {
-            bar.finish();
+            // Leaves the bar where the run stopped (converged early, or failed).
+            bar.abandon();
         }
     }
 }
