@@ -14,10 +14,8 @@ fn simulation_benches(c: &mut Criterion) {
     // One 5 s trial of the 2PCC twin under its model-based input (the learning's best guess).
     let s = scenario("sim-2pcc");
     let twin = s.twin().expect("twin");
-    let traj = s.trajectory();
-    let samples = twin.samples(traj.duration());
-    let reference =
-        ilc::Reference::sample(samples, twin.settings.sample_period, |t| traj.sample(t));
+    let reference = s.sampled_reference(&twin);
+    let samples = reference.len();
     let input = ilc::initial_guess(
         ilc::InitialGuess::ModelBased,
         &s.learning_model(),

@@ -12,11 +12,8 @@ fn main() -> anyhow::Result<()> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}.ron"));
     let scenario = softilc::load_scenario(&path)?;
     let mut twin = scenario.twin().map_err(anyhow::Error::msg)?;
-    let trajectory = scenario.trajectory();
-    let samples = twin.samples(trajectory.duration());
-    let reference = ilc::Reference::sample(samples, twin.settings.sample_period, |t| {
-        trajectory.sample(t)
-    });
+    let reference = scenario.sampled_reference(&twin);
+    let samples = reference.len();
     let input = ilc::initial_guess(
         ilc::InitialGuess::ModelBased,
         &scenario.learning_model(),

@@ -102,7 +102,10 @@ pub struct RunOptions {
     pub quiet: bool,
 }
 
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+/// Writes `value` as pretty JSON to `path` through a temporary file, so a reader never sees
+/// a half-written summary.
+fn write_json_atomically(path: &Path, value: &impl Serialize) -> Result<()> {
+    let bytes = serde_json::to_vec_pretty(value).context("serialising the summary")?;
     let tmp = path.with_extension("json.tmp");
     std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("replacing {}", path.display()))
@@ -416,10 +419,7 @@ impl RunContext<'_> {
     }
 
     fn save(&self, summary: &Summary) -> Result<()> {
-        write_atomically(
-            &self.out.join("summary.json"),
-            &serde_json::to_vec_pretty(summary).context("serialising the summary")?,
-        )
+        write_json_atomically(&self.out.join("summary.json"), summary)
     }
 
     /// Controller `index`'s whole learning run.
@@ -577,10 +577,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         .map_err(anyhow::Error::msg)
         .with_context(|| format!("building the twin of {}", scenario.path.display()))?;
     let trajectory = scenario.trajectory();
-    let samples = twin.samples(trajectory.duration());
-    let reference = Reference::sample(samples, twin.settings.sample_period, |t| {
-        trajectory.sample(t)
-    });
+    let reference = scenario.sampled_reference(&twin);
     let model = scenario.learning_model();
     let desired = model
         .desired_configurations(&reference)
@@ -668,15 +665,11 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
             })
             .collect()
     });
-    let summary_path = out.join("summary.json");
     let mut state = state
         .into_inner()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     state.summary.complete = results.iter().all(Result::is_ok);
-    write_atomically(
-        &summary_path,
-        &serde_json::to_vec_pretty(&state.summary).context("serialising the summary")?,
-    )?;
+    write_json_atomically(&out.join("summary.json"), &state.summary)?;
     results.into_iter().collect::<Result<Vec<()>>>()?;
     // The figures are drawn after the data are safe on disk; one that fails is a warning.
     let curves = RmsCurves::of(&state.summary);
@@ -746,12 +739,7 @@ pub fn run_speed_series(scenario: &Scenario, options: &RunOptions) -> Result<Spe
         complete: false,
     };
     let path = out.join("summary.json");
-    let save = |s: &SpeedSeriesSummary| {
-        write_atomically(
-            &path,
-            &serde_json::to_vec_pretty(s).context("serialising the summary")?,
-        )
-    };
+    let save = |s: &SpeedSeriesSummary| write_json_atomically(&path, s);
     save(&series)?;
     // Every retimed scenario is checked before the first run starts.
     let retimed: Vec<(f64, Scenario)> = durations

@@ -562,6 +562,15 @@ impl Scenario {
         Ok(())
     }
 
+    /// The reference sampled at `twin`'s control period, one sample per trial sample.
+    pub fn sampled_reference(&self, twin: &Twin) -> ilc::Reference {
+        let trajectory = self.trajectory();
+        let samples = twin.samples(trajectory.duration());
+        ilc::Reference::sample(samples, twin.settings.sample_period, |t| {
+            trajectory.sample(t)
+        })
+    }
+
     /// The reference trajectory.
     pub fn trajectory(&self) -> Trajectory {
         let v = |x: &[f64]| DVector::from_column_slice(x);

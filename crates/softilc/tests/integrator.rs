@@ -10,11 +10,7 @@ fn deviation_from_a_tight_solution(name: &str) -> f64 {
     let scenario = softilc::load_scenario(&path).unwrap_or_else(|e| panic!("{e}"));
     let mut twin = scenario.twin().expect("twin");
     assert_eq!(twin.settings.integrator, Integrator::default());
-    let trajectory = scenario.trajectory();
-    let samples = twin.samples(trajectory.duration());
-    let reference = ilc::Reference::sample(samples, twin.settings.sample_period, |t| {
-        trajectory.sample(t)
-    });
+    let reference = scenario.sampled_reference(&twin);
     let input = ilc::initial_guess(
         ilc::InitialGuess::ModelBased,
         &scenario.learning_model(),

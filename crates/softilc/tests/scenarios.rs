@@ -61,6 +61,23 @@ fn malformed_scenarios_name_file_line_and_column() {
     assert!(err.contains("missing.ron"), "{err}");
 }
 
+/// `softilc run SCENARIO --out OUT --quiet`.
+fn run_quietly(scenario: &std::path::Path, out: &std::path::Path) -> std::process::ExitStatus {
+    Command::new(env!("CARGO_BIN_EXE_softilc"))
+        .arg("run")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .status()
+        .expect("runs")
+}
+
+fn read_summary(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+        .expect("JSON")
+}
+
 fn short_track(dir: &std::path::Path, iterations: usize) -> PathBuf {
     let robot = repo().join("scenarios/robots/rig-delta-pcc.ron");
     let text = std::fs::read_to_string(repo().join("scenarios/track.ron"))
@@ -83,18 +100,9 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
     let dir = temp_dir("run");
     let scenario = short_track(&dir, 3);
     let out = dir.join("out");
-    let status = Command::new(env!("CARGO_BIN_EXE_softilc"))
-        .arg("run")
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out)
-        .arg("--quiet")
-        .status()
-        .expect("runs");
+    let status = run_quietly(&scenario, &out);
     assert!(status.success());
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
-            .expect("JSON");
+    let summary = read_summary(&out);
     assert_eq!(summary["scenario"], "track");
     assert_eq!(summary["complete"], true);
     assert_eq!(summary["iterations"], 3);
@@ -132,21 +140,12 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
 fn a_failing_run_keeps_what_it_recorded_and_says_why() {
     // Regulation from u0 = 0 reaches the Pcc singularity in a later iteration.
     let out = temp_dir("regulation").join("out");
-    let status = Command::new(env!("CARGO_BIN_EXE_softilc"))
-        .arg("run")
-        .arg(repo().join("scenarios/regulation.ron"))
-        .arg("--out")
-        .arg(&out)
-        .arg("--quiet")
-        .status()
-        .expect("runs");
+    let status = run_quietly(&repo().join("scenarios/regulation.ron"), &out);
     assert!(
         status.success(),
         "a failed learning run is a result, not a crash"
     );
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
-            .expect("JSON");
+    let summary = read_summary(&out);
     assert_eq!(
         summary["complete"], true,
         "a controller that failed is a finished run"
@@ -210,18 +209,9 @@ fn a_speed_series_replays_the_task_at_each_duration_into_its_own_folder() {
     )
     .expect("write");
     let out = dir.join("out");
-    let status = Command::new(env!("CARGO_BIN_EXE_softilc"))
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .arg("--quiet")
-        .status()
-        .expect("runs");
+    let status = run_quietly(&file, &out);
     assert!(status.success());
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
-            .expect("JSON");
+    let summary = read_summary(&out);
     assert_eq!(summary["complete"], true);
     let points = summary["speed_series"].as_array().expect("series");
     let durations: Vec<f64> = points
