@@ -32,6 +32,7 @@
 //! ```
 
 mod chain;
+mod coordinates;
 mod output;
 mod pose;
 mod quadrature;
@@ -39,6 +40,7 @@ mod scalar;
 mod segment;
 
 pub use chain::{Chain, FramePoint, FrameState, FramesData};
+pub use coordinates::{CoordinateMap, CoordinateMapError, STRAIGHT_BEND};
 pub use output::OutputMap;
 pub use pose::Pose;
 pub use quadrature::UnitQuadrature;

@@ -104,8 +104,9 @@ pub struct PlantDifferences {
     pub extra_payloads: Vec<Payload>,
     /// Tip hits.
     pub hits: Vec<Hit>,
-    /// Standard deviation of the measurement noise added to `y` and `ẏ` (output units).
-    pub measurement_noise: f64,
+    /// Standard deviation of the measurement noise added to `y` and `ẏ` (output units), one
+    /// per output component (missing components are noise-free).
+    pub measurement_noise: Vec<f64>,
     /// Standard deviation of the actuator noise `ξ`, a generalised force held over each
     /// sample period (N·m or N per coordinate).
     pub actuator_noise: f64,

@@ -15,7 +15,7 @@ use nalgebra::{DVector, Vector3};
 use num_dual::Dual64;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::{Distribution, Normal, StandardNormal};
 use std::cell::{Cell, RefCell};
 
 /// PD output feedback `v = K_P e + K_V ė` added to the feedforward input (paper's baseline).
@@ -377,7 +377,7 @@ struct Recorder<'a, 'r> {
     twin: &'a Twin,
     rhs: &'a Rhs<'r>,
     iteration: usize,
-    noise: Option<(Normal<f64>, &'a mut StdRng)>,
+    noise: Option<(Vec<f64>, &'a mut StdRng)>,
     record: TrialRecord,
 }
 
@@ -389,11 +389,11 @@ impl<'a, 'r> Recorder<'a, 'r> {
         samples: usize,
         rng: &'a mut StdRng,
     ) -> Self {
-        let sigma = twin.differences.measurement_noise;
-        let noise = (sigma > 0.0)
-            .then(|| Normal::new(0.0, sigma).ok())
-            .flatten()
-            .map(|nd| (nd, rng));
+        let sigma = &twin.differences.measurement_noise;
+        let noise = sigma
+            .iter()
+            .any(|&s| s > 0.0)
+            .then(|| (sigma.clone(), rng));
         Self {
             twin,
             rhs,
@@ -454,10 +454,12 @@ impl<'a, 'r> Recorder<'a, 'r> {
         let out = self.twin.output.evaluate(chain, &seeded);
         let mut y = out.map(|v| v.re);
         let mut ydot = out.map(|v| v.eps);
-        if let Some((normal, rng)) = &mut self.noise {
-            y.iter_mut()
-                .chain(ydot.iter_mut())
-                .for_each(|v| *v += normal.sample(*rng));
+        if let Some((sigma, rng)) = &mut self.noise {
+            let p = y.len();
+            for (i, v) in y.iter_mut().chain(ydot.iter_mut()).enumerate() {
+                let z: f64 = StandardNormal.sample(*rng);
+                *v += sigma.get(i % p).copied().unwrap_or(0.0) * z;
+            }
         }
         let (mut v, mut u) = (Vec::new(), Vec::new());
         let saturated = self.rhs.inputs(time, q, qdot, &mut v, &mut u);

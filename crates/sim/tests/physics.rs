@@ -235,7 +235,7 @@ fn pcc_singularity_and_bad_input_are_named_errors() {
 fn noise_and_hits_are_seeded_and_per_iteration() {
     let mut t = twin(rig(5.0, 20.0), vec![0.0; 3], SimSettings::default());
     t.differences = PlantDifferences {
-        measurement_noise: 1e-3,
+        measurement_noise: vec![1e-3; 3],
         actuator_noise: 1e-2,
         seed: 7,
         hits: vec![Hit {

@@ -51,19 +51,26 @@ pub struct ScenarioSpec {
     pub speed_series: Vec<f64>,
 }
 
-/// Plant differences.
+/// The true plant: its own robot (or the learning model's), scaled, plus what the learning
+/// does not know about.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
+    /// Robot file of the true plant, relative to the scenario (default: the scenario's robot).
+    #[serde(default)]
+    pub robot: Option<String>,
+    /// Multiplicative errors applied to the plant only (default: all 1).
+    #[serde(default)]
+    pub scale: Option<ScaleSpec>,
     /// Payloads unknown to the learning model (the robot file's payload syntax).
     #[serde(default)]
     pub payloads: Vec<PayloadSpec>,
     /// Tip hits.
     #[serde(default)]
     pub hits: Vec<HitSpec>,
-    /// σ of the noise on `y`, `ẏ`.
+    /// σ of the noise on `y`, `ẏ` (output units): one value, or one per output component.
     #[serde(default)]
-    pub measurement_noise: f64,
+    pub measurement_noise: GainValue,
     /// σ of the generalised actuator noise ξ.
     #[serde(default)]
     pub actuator_noise: f64,
@@ -73,6 +80,50 @@ pub struct PlantSpec {
     /// Seed of the random draws.
     #[serde(default)]
     pub seed: u64,
+}
+
+/// Multiplicative errors of the true plant (every factor > 0, default 1).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScaleSpec {
+    /// Bending stiffness `κ` and `κ_φ`.
+    #[serde(default)]
+    pub kappa: Factor,
+    /// Mass and rotational inertia of every segment (payloads excepted).
+    #[serde(default)]
+    pub mass: Factor,
+    /// Every damping coefficient (`d`, `d_φ`, `d_δL`).
+    #[serde(default)]
+    pub damping: Factor,
+    /// Axial stiffness `κ_δL`.
+    #[serde(default)]
+    pub kappa_dl: Factor,
+    /// Tendon distance from the backbone `ρ`.
+    #[serde(default)]
+    pub tendon_radius: Factor,
+}
+
+/// A scale factor: a finite number > 0, checked as the file is read (the error has its line).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Factor(pub f64);
+
+impl Default for Factor {
+    fn default() -> Self {
+        Factor(1.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for Factor {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let x = f64::deserialize(deserializer)?;
+        if x.is_finite() && x > 0.0 {
+            Ok(Factor(x))
+        } else {
+            Err(serde::de::Error::custom(format!(
+                "a scale factor must be a finite number > 0 (got {x})"
+            )))
+        }
+    }
 }
 
 /// A hit.
@@ -194,7 +245,7 @@ pub struct ControllerSpec {
     pub lambda: Option<f64>,
 }
 
-/// A learning-law gain as written: `10.0`, or `[10.0, 10.0, 500.0]` (one per output component).
+/// A per-output value as written: `10.0`, or `[10.0, 10.0, 500.0]` (one per output component).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(untagged)]
 pub enum GainValue {
@@ -204,7 +255,21 @@ pub enum GainValue {
     PerOutput(Vec<f64>),
 }
 
+impl Default for GainValue {
+    fn default() -> Self {
+        GainValue::Uniform(0.0)
+    }
+}
+
 impl GainValue {
+    /// The value of component `i` of `outputs`.
+    pub fn component(&self, i: usize) -> f64 {
+        match self {
+            GainValue::Uniform(k) => *k,
+            GainValue::PerOutput(k) => k.get(i).copied().unwrap_or(0.0),
+        }
+    }
+
     fn to_gain(&self) -> OutputGain {
         match self {
             GainValue::Uniform(k) => OutputGain::Uniform(*k),
@@ -681,7 +746,9 @@ impl Scenario {
                     force: Vector3::new(h.force.0, h.force.1, h.force.2),
                 })
                 .collect(),
-            measurement_noise: spec.plant.measurement_noise,
+            measurement_noise: (0..self.robot.output.dim(self.robot.model.chain()))
+                .map(|i| spec.plant.measurement_noise.component(i))
+                .collect(),
             actuator_noise: spec.plant.actuator_noise,
             initial_error: spec.plant.initial_error.clone(),
             seed: spec.plant.seed,
