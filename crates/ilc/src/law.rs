@@ -99,6 +99,10 @@ pub struct LearningLaw {
     pub acceleration_weight: f64,
     /// How `K_P e + K_V ė` enter.
     pub feedback_terms: FeedbackTerms,
+    /// Damping `μ_rel` of the inverse in `Υ`: `J⁺` becomes `(JᵀJ + μ² I)⁻¹ Jᵀ` with
+    /// `μ = μ_rel σ_max(J)` (damped least squares). 0 is the plain inverse; > 0 bounds the gain
+    /// where `J` is nearly singular, e.g. PCC's `φ` direction ∝ θ near straight.
+    pub inverse_damping: f64,
 }
 
 /// Why an update could not be computed.
@@ -160,6 +164,8 @@ impl LearningModel {
         sample: usize,
         time: f64,
     ) -> Result<Local, LawError> {
+        let floored = self.away_from_singularity(q);
+        let q = floored.as_slice();
         let offset: Vec<f64> = self.input_offset.iter().copied().collect();
         let free_acceleration = forward_dynamics(&self.model, data, q, qdot, &offset, None)
             .map_err(|source| LawError::Dynamics {
@@ -186,6 +192,34 @@ impl LearningModel {
             actuation,
             bias_less_offset,
         })
+    }
+
+    /// The inverse damping a law on this model gets unless told otherwise:
+    /// [`DEFAULT_INVERSE_DAMPING`] where a segment has a `φ` coordinate (singular direction near
+    /// straight), 0 (the plain inverse) for ΔPCC and directly actuated coordinates.
+    pub fn default_inverse_damping(&self) -> f64 {
+        let has_phi = self.model.chain().segments().iter().any(|s| {
+            matches!(
+                s.parametrization(),
+                kinematics::Parametrization::Pcc | kinematics::Parametrization::Poly { .. }
+            )
+        });
+        if has_phi { DEFAULT_INVERSE_DAMPING } else { 0.0 }
+    }
+
+    /// `q` with every PCC bend at least [`MODEL_MIN_BEND`] in magnitude (sign kept, 0 → +).
+    fn away_from_singularity(&self, q: &[f64]) -> Vec<f64> {
+        let chain = self.model.chain();
+        let mut out = q.to_vec();
+        for (i, segment) in chain.segments().iter().enumerate() {
+            if segment.parametrization() == kinematics::Parametrization::Pcc {
+                let theta = &mut out[chain.coordinates(i).start + 1];
+                if theta.abs() < MODEL_MIN_BEND {
+                    *theta = MODEL_MIN_BEND.copysign(if *theta == 0.0 { 1.0 } else { *theta });
+                }
+            }
+        }
+        out
     }
 
     /// The largest eigenvalue of `M` over the given configurations (an estimate of `b_M`).
@@ -228,8 +262,11 @@ impl LearningModel {
 pub struct Update {
     /// `u_{j+1}` at every sample.
     pub input: Vec<DVector<f64>>,
-    /// `σ̄_j = sup_t ‖I − w Υ_j ∂h M⁻¹ A‖₂` (eq. 27 for w = 1).
+    /// `σ̄_j = sup_t ‖I − w Υ_j ∂h M⁻¹ A‖₂` of the model (eq. 27 for w = 1).
     pub contraction: f64,
+    /// The same with the true plant's `∂ÿ/∂v` along the measured trial, when the trial
+    /// carries it: what decides convergence when the model is wrong.
+    pub plant_contraction: Option<f64>,
 }
 
 /// `m⁺`: the inverse of a square regular matrix by LU, `(mᵀm)⁻¹mᵀ` of a full-column-rank tall
@@ -260,6 +297,38 @@ fn pinv(m: &DMatrix<f64>, sample: usize, what: &'static str) -> Result<DMatrix<f
         .map_err(|_| LawError::Singular { sample, what })
 }
 
+/// `m⁺`, or with `damping > 0` the damped least-squares inverse `(mᵀm + μ²I)⁻¹mᵀ`,
+/// `μ = damping · σ_max(m)`, through the SVD: each singular value σ becomes `σ / (σ² + μ²)`.
+fn damped_pinv(
+    m: &DMatrix<f64>,
+    damping: f64,
+    sample: usize,
+    what: &'static str,
+) -> Result<DMatrix<f64>, LawError> {
+    if damping == 0.0 {
+        return pinv(m, sample, what);
+    }
+    let svd = m.clone().svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Err(LawError::Singular { sample, what });
+    };
+    let mu = damping * svd.singular_values.max();
+    if !(mu > 0.0 && mu.is_finite()) {
+        return Err(LawError::Singular { sample, what });
+    }
+    let inverted = svd.singular_values.map(|s| s / (s * s + mu * mu));
+    Ok(v_t.transpose() * DMatrix::from_diagonal(&inverted) * u.transpose())
+}
+
+/// The default `inverse_damping` for a model with a `φ` coordinate (Pcc, Poly): at θ = 0.7 rad
+/// the `φ` gain keeps 85 % of its plain-inverse value, at θ = 0.05 rad it is cut from 20× to
+/// 0.5× the bend gain (docs/learning.md, "Regulation").
+pub const DEFAULT_INVERSE_DAMPING: f64 = 0.3;
+
+/// Below this bend (rad) a PCC segment's state is evaluated at ±`MODEL_MIN_BEND`: the model is
+/// singular at θ = 0 (its φ inertia vanishes), a real arm passing straight is not.
+pub const MODEL_MIN_BEND: f64 = 1e-3;
+
 impl LearningLaw {
     /// `u_{j+1}` from `u_j` (the feedforward input of trial j) and the record of trial j.
     pub fn update(
@@ -288,6 +357,7 @@ impl LearningLaw {
         let mut data = Data::<f64>::new(&model.model);
         let mut next = Vec::with_capacity(samples);
         let mut contraction = 0.0f64;
+        let mut plant_contraction = None;
         let identity = DMatrix::<f64>::identity(p, p);
         for k in 0..samples {
             let time = reference.time[k];
@@ -301,13 +371,16 @@ impl LearningLaw {
             let plant_gain = &local.dh * &local.minv_a; // ∂h M⁻¹ A (p × p)
             let upsilon = match self.gain {
                 LearningGain::Paper { zeta, .. } => {
-                    pinv(
+                    damped_pinv(
                         &(&local.dh * &local.actuation / inertia_bound),
+                        self.inverse_damping,
                         k,
                         "∂h A / b_M",
                     )? * zeta
                 }
-                LearningGain::ModelInverse { zeta } => pinv(&plant_gain, k, "∂h M⁻¹ A")? * zeta,
+                LearningGain::ModelInverse { zeta } => {
+                    damped_pinv(&plant_gain, self.inverse_damping, k, "∂h M⁻¹ A")? * zeta
+                }
                 LearningGain::Identity => identity.clone(),
             };
             let predicted = &local.dh * (&local.free_acceleration + &local.minv_a * &input[k])
@@ -320,15 +393,29 @@ impl LearningLaw {
                 FeedbackTerms::ThroughGain => &upsilon * (acceleration + feedback),
                 FeedbackTerms::Direct => &upsilon * acceleration + feedback,
             };
-            let sigma = (&identity - &upsilon * &plant_gain * self.acceleration_weight)
-                .singular_values()
-                .max();
-            contraction = contraction.max(sigma);
+            let sigma = |gain: &DMatrix<f64>| {
+                (&identity - &upsilon * gain * self.acceleration_weight)
+                    .singular_values()
+                    .max()
+            };
+            contraction = contraction.max(sigma(&plant_gain));
+            if let Some(true_gain) = trial.true_input_gain.as_ref().and_then(|g| g.get(k)) {
+                if true_gain.shape() != plant_gain.shape() {
+                    return Err(LawError::Shape(format!(
+                        "the plant's input gain is {:?}, the model's {:?}",
+                        true_gain.shape(),
+                        plant_gain.shape()
+                    )));
+                }
+                let s = sigma(true_gain);
+                plant_contraction = Some(plant_contraction.map_or(s, |c: f64| c.max(s)));
+            }
             next.push(&input[k] + correction);
         }
         Ok(Update {
             input: next,
             contraction,
+            plant_contraction,
         })
     }
 }

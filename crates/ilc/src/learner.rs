@@ -34,8 +34,10 @@ pub struct IterationReport {
     pub iteration: usize,
     /// Error metrics of trial j.
     pub metrics: ErrorMetrics,
-    /// `σ̄_j` of the update computed from trial j (`None` on the last trial).
+    /// `σ̄_j` of the update computed from trial j on the model (`None` on the last trial).
     pub contraction: Option<f64>,
+    /// `σ̄_j` with the true plant's gain along trial j, where the plant reports it.
+    pub plant_contraction: Option<f64>,
     /// Samples at which an actuator saturated.
     pub saturated_samples: usize,
 }
@@ -155,6 +157,7 @@ impl Learner {
                 iteration: j,
                 metrics,
                 contraction: update.as_ref().map(|u| u.contraction),
+                plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
                 saturated_samples: trial.saturated_samples,
             };
             observe(&report, &trial, &input).map_err(|message| LearnError::Observer {

@@ -1,6 +1,6 @@
 //! What the learning sees of a robot: a `Plant` that runs one trial and returns its record.
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 /// One trial as recorded (one entry per sample, `time[k] = k · sample_period`).
 #[derive(Debug, Clone, PartialEq)]
@@ -19,6 +19,9 @@ pub struct TrialData {
     pub input: Vec<DVector<f64>>,
     /// Samples at which an actuator saturated.
     pub saturated_samples: usize,
+    /// The true plant's `∂ÿ/∂v` at every sample (output units per input unit per s²), from a
+    /// plant that knows its own dynamics (a simulated twin); `None` on hardware.
+    pub true_input_gain: Option<Vec<DMatrix<f64>>>,
 }
 
 /// PD output feedback `v = K_P e + K_V ė` for the baseline (the plant knows its reference).

@@ -525,6 +525,8 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
                 ydot,
                 input,
                 saturated_samples: unmet,
+                // The rig does not know its own dynamics.
+                true_input_gain: None,
             },
             timing,
         ))

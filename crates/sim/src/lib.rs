@@ -13,7 +13,7 @@
 //!     mass_model: MassModel::Distributed, mass: 1.0, inertia: Vector3::new(3e-4, 3e-4, 0.0), elasticity: e };
 //! let act = actuation::Actuation::Direct(DMatrix::identity(3, 3));
 //! let model = Model::new(vec![seg], vec![], Vector3::new(0.0, 0.0, -9.81), Some(act), 8).expect("valid");
-//! let twin = Twin { model, output: OutputMap::Identity, inputs: InputMap::Direct,
+//! let twin = Twin { model, output: OutputMap::Identity, view: None, inputs: InputMap::Direct,
 //!     differences: PlantDifferences::default(), settings: SimSettings::default(), initial_q: vec![0.0; 3] };
 //!
 //! // One second of a constant bending torque: the arm bends towards +Δx and settles.
@@ -28,7 +28,7 @@ mod step;
 mod trajectory;
 mod trial;
 
-pub use plant::{Hit, InputMap, Integrator, PlantDifferences, SimSettings, Twin};
+pub use plant::{Hit, InputMap, Integrator, ModelView, PlantDifferences, SimSettings, Twin};
 pub use step::{StepSettings, Stepper};
 pub use trajectory::Trajectory;
 pub use trial::{Feedback, SolverStats, TrialError, TrialRecord};

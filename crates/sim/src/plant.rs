@@ -3,8 +3,8 @@
 
 use actuation::TensionLimits;
 use dynamics::{Model, Payload};
-use kinematics::{OutputMap, Parametrization, Real};
-use nalgebra::{DMatrix, Vector3};
+use kinematics::{Chain, CoordinateMap, OutputMap, Parametrization, Real};
+use nalgebra::{DMatrix, DVector, Vector3};
 
 /// How the controller's input `v` becomes actuator inputs `u`.
 #[derive(Debug, Clone, PartialEq)]
@@ -179,13 +179,30 @@ impl Default for SimSettings {
     }
 }
 
+/// How the learning model's coordinates are read off a true plant that is another robot
+/// (e.g. a ΔPCC arm seen through a PCC model).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelView {
+    /// The learning model's chain: coordinate outputs are evaluated on it.
+    pub chain: Chain,
+    /// Plant coordinates → model coordinates.
+    pub map: CoordinateMap,
+    /// The model configuration the first sample's angles stay near (the nominal start).
+    pub start: Vec<f64>,
+}
+
 /// The simulated robot: true dynamics, output, input map and differences.
 #[derive(Debug, Clone)]
 pub struct Twin {
-    /// The true plant (the learning model plus `differences.extra_payloads`).
+    /// The true plant (the learning model plus `differences.extra_payloads`, or a robot of
+    /// its own).
     pub model: Model,
-    /// `y = h(q)`.
+    /// `y = h(q)`, the learning model's output map. With a [`ModelView`], `TipPosition` is the
+    /// plant's own tip and every other map is evaluated on the model's coordinates.
     pub output: OutputMap,
+    /// Where the plant is another robot: how its state is expressed in the model's
+    /// coordinates before anyone sees it. `None`: the plant's coordinates are the model's.
+    pub view: Option<ModelView>,
     /// `v → u`.
     pub inputs: InputMap,
     /// What differs from the learning model.
@@ -197,6 +214,57 @@ pub struct Twin {
 }
 
 impl Twin {
+    /// The plant configuration `q` (and its rate, through the dual parts) in the learning
+    /// model's coordinates; angles stay near `near` (model coordinates).
+    pub fn model_coordinates<T: Real>(&self, q: &[T], near: &[f64]) -> Vec<T> {
+        match &self.view {
+            Some(view) => view.map.apply(q, near),
+            None => q.to_vec(),
+        }
+    }
+
+    /// `y = h(q)` of the plant state `q` (plant coordinates) as the learning sees it.
+    pub fn observe<T: Real>(&self, q: &[T], near: &[f64]) -> DVector<T> {
+        match &self.view {
+            Some(view) if !matches!(self.output, OutputMap::TipPosition) => {
+                let mapped = view.map.apply(q, near);
+                self.output.evaluate(&view.chain, &mapped)
+            }
+            _ => self.output.evaluate(self.model.chain(), q),
+        }
+    }
+
+    /// `∂y/∂q_plant` at plant state `q` (`near`: the model coordinates of `q`).
+    pub fn output_jacobian(&self, q: &[f64], near: &[f64]) -> DMatrix<f64> {
+        match &self.view {
+            Some(view) if !matches!(self.output, OutputMap::TipPosition) => {
+                self.output.jacobian(&view.chain, near) * view.map.jacobian(q, near)
+            }
+            _ => self.output.jacobian(self.model.chain(), q),
+        }
+    }
+
+    /// The true plant's input-to-output-acceleration gain `∂ÿ/∂v = ∂y/∂q M⁻¹ A ∂u/∂v` at every
+    /// recorded sample (away from saturation): what decides whether the learning contracts.
+    pub fn input_gains(&self, record: &crate::TrialRecord) -> Result<Vec<DMatrix<f64>>, String> {
+        let m = self.model.inputs();
+        let offset = self.inputs.offset(m);
+        let du_dv = self.inputs.gain(m);
+        let mut data = dynamics::Data::<f64>::new(&self.model);
+        let mut gains = Vec::with_capacity(record.time.len());
+        for k in 0..record.time.len() {
+            let (q, qdot) = (record.plant_q[k].as_slice(), record.plant_qdot[k].as_slice());
+            dynamics::forward_dynamics(&self.model, &mut data, q, qdot, &offset, None)
+                .map_err(|e| format!("t = {:.3} s: {e}", record.time[k]))?;
+            let chol = data.mass_matrix.clone().cholesky().ok_or_else(|| {
+                format!("t = {:.3} s: the plant's mass matrix is singular", record.time[k])
+            })?;
+            let minv_a = chol.solve(&(&data.actuation * &du_dv));
+            gains.push(self.output_jacobian(q, record.q[k].as_slice()) * minv_a);
+        }
+        Ok(gains)
+    }
+
     /// Indices `(segment, coordinate of θ)` of every `Pcc` bend, for the singularity check.
     pub(crate) fn pcc_bends(&self) -> Vec<(usize, usize)> {
         let chain = self.model.chain();

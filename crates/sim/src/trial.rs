@@ -45,10 +45,14 @@ pub struct SolverStats {
 pub struct TrialRecord {
     /// Sample times (s).
     pub time: Vec<f64>,
-    /// Configurations.
+    /// Configurations in the learning model's coordinates.
     pub q: Vec<DVector<f64>>,
-    /// Velocities.
+    /// Velocities in the learning model's coordinates.
     pub qdot: Vec<DVector<f64>>,
+    /// Configurations in the plant's own coordinates (the same as `q` without a model view).
+    pub plant_q: Vec<DVector<f64>>,
+    /// Velocities in the plant's own coordinates.
+    pub plant_qdot: Vec<DVector<f64>>,
     /// Measured outputs (with measurement noise).
     pub y: Vec<DVector<f64>>,
     /// Measured output rates.
@@ -181,13 +185,13 @@ impl Rhs<'_> {
         }
         if let Some(fb) = self.feedback {
             let (yd, ydd, _) = fb.reference.sample(t);
-            let chain = self.twin.model.chain();
             let seeded: Vec<num_dual::Dual<T>> = q
                 .iter()
                 .zip(qdot)
                 .map(|(&x, &d)| num_dual::Dual::new(x, d))
                 .collect();
-            let y = self.twin.output.evaluate(chain, &seeded);
+            let start = self.twin.view.as_ref().map_or(&[][..], |v| v.start.as_slice());
+            let y = self.twin.observe(&seeded, start);
             for i in 0..p.min(y.len()) {
                 let e = T::from(yd[i]) - y[i].re;
                 let edot = T::from(ydd[i]) - y[i].eps;
@@ -403,6 +407,8 @@ impl<'a, 'r> Recorder<'a, 'r> {
                 time: Vec::with_capacity(samples),
                 q: Vec::with_capacity(samples),
                 qdot: Vec::with_capacity(samples),
+                plant_q: Vec::with_capacity(samples),
+                plant_qdot: Vec::with_capacity(samples),
                 y: Vec::with_capacity(samples),
                 ydot: Vec::with_capacity(samples),
                 v: Vec::with_capacity(samples),
@@ -445,13 +451,19 @@ impl<'a, 'r> Recorder<'a, 'r> {
         self.check(time, x)?;
         let n = self.twin.model.dof();
         let (q, qdot) = x.split_at(n);
-        let chain = self.twin.model.chain();
         let seeded: Vec<Dual64> = q
             .iter()
             .zip(qdot)
             .map(|(&a, &b)| Dual64::new(a, b))
             .collect();
-        let out = self.twin.output.evaluate(chain, &seeded);
+        // Angles of the model's coordinates stay on the branch of the previous sample.
+        let near = match (&self.twin.view, self.record.q.last()) {
+            (None, _) => Vec::new(),
+            (Some(_), Some(previous)) => previous.as_slice().to_vec(),
+            (Some(view), None) => view.start.clone(),
+        };
+        let mapped = self.twin.model_coordinates(&seeded, &near);
+        let out = self.twin.observe(&seeded, &near);
         let mut y = out.map(|v| v.re);
         let mut ydot = out.map(|v| v.eps);
         if let Some((sigma, rng)) = &mut self.noise {
@@ -465,8 +477,10 @@ impl<'a, 'r> Recorder<'a, 'r> {
         let saturated = self.rhs.inputs(time, q, qdot, &mut v, &mut u);
         let r = &mut self.record;
         r.time.push(time);
-        r.q.push(DVector::from_column_slice(q));
-        r.qdot.push(DVector::from_column_slice(qdot));
+        r.q.push(DVector::from_iterator(mapped.len(), mapped.iter().map(|d| d.re)));
+        r.qdot.push(DVector::from_iterator(mapped.len(), mapped.iter().map(|d| d.eps)));
+        r.plant_q.push(DVector::from_column_slice(q));
+        r.plant_qdot.push(DVector::from_column_slice(qdot));
         r.y.push(y);
         r.ydot.push(ydot);
         r.v.push(DVector::from_vec(v));

@@ -39,6 +39,7 @@ fn twin(model: Model, q0: Vec<f64>, settings: SimSettings) -> Twin {
     Twin {
         model,
         output: OutputMap::Identity,
+        view: None,
         inputs: InputMap::Direct,
         differences: PlantDifferences::default(),
         settings,

@@ -170,6 +170,8 @@ pub struct Robot {
     pub model: Model,
     /// `y = h(q)`.
     pub output: OutputMap,
+    /// The file as written (to derive variants of the robot, e.g. a scaled true plant).
+    pub spec: RobotSpec,
 }
 
 /// Why a robot file could not be used.
@@ -336,6 +338,7 @@ impl RobotSpec {
             name: self.name.clone(),
             model,
             output,
+            spec: self.clone(),
         })
     }
 }

@@ -31,8 +31,11 @@ pub struct IterationSummary {
     pub final_error: f64,
     /// λ-norm.
     pub lambda_norm: f64,
-    /// `σ̄_j` of the update from this trial (`null` on the last).
+    /// `σ̄_j` of the update from this trial on the model (`null` on the last).
     pub sigma: Option<f64>,
+    /// `σ̄_j` with the true plant's gain along the measured trial (`null` on the last trial
+    /// and on hardware, whose dynamics are unknown).
+    pub sigma_true_plant: Option<f64>,
     /// Samples with a saturated actuator.
     pub saturated_samples: usize,
 }
@@ -184,6 +187,7 @@ fn summary_of(report: &IterationReport) -> IterationSummary {
         final_error,
         lambda_norm,
         sigma: report.contraction,
+        sigma_true_plant: report.plant_contraction,
         saturated_samples: report.saturated_samples,
     }
 }
@@ -518,13 +522,18 @@ impl RunContext<'_> {
                 self.save(summary).map_err(|e| format!("{e:#}"))?;
             }
             progress.iteration((scenario_name, &name), report);
-            if acceleration_weight != 0.0 && report.contraction.is_some_and(|s| s >= 1.0) {
-                progress.note(format!(
-                    "{:>16} {name:<16} warning: σ̄ = {:.3} ≥ 1 at j = {}, eq. (27) does not hold; convergence is not guaranteed",
-                    "",
-                    report.contraction.unwrap_or(0.0),
-                    report.iteration
-                ));
+            if acceleration_weight != 0.0 {
+                for (sigma, on) in [
+                    (report.contraction, "the model"),
+                    (report.plant_contraction, "the true plant"),
+                ] {
+                    if let Some(sigma) = sigma.filter(|&s| s >= 1.0) {
+                        progress.note(format!(
+                            "{:>16} {name:<16} warning: σ̄ = {sigma:.3} ≥ 1 on {on} at j = {}, eq. (27) does not hold; convergence is not guaranteed",
+                            "", report.iteration
+                        ));
+                    }
+                }
             }
             Ok(())
         });

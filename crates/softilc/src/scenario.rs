@@ -1,7 +1,9 @@
 //! Scenario files: a robot, how the true plant differs, the reference, the controller, the
 //! stopping rule and the baseline (schema in `docs/scenarios.md`).
 
-use crate::robot_file::{PayloadSpec, Robot, RobotFileError, load_robot, one, read_ron};
+use crate::robot_file::{
+    ActuationSpec, PayloadSpec, Robot, RobotFileError, RobotSpec, load_robot, one, read_ron,
+};
 use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
 use ilc::{
@@ -10,7 +12,10 @@ use ilc::{
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Deserialize;
-use sim::{Hit, InputMap, Integrator, PlantDifferences, SimSettings, Trajectory, Twin};
+use kinematics::CoordinateMap;
+use sim::{
+    Hit, InputMap, Integrator, ModelView, PlantDifferences, SimSettings, Trajectory, Twin,
+};
 use std::path::{Path, PathBuf};
 
 /// A scenario file as written.
@@ -231,6 +236,10 @@ pub struct ControllerSpec {
     pub feedback_terms: Option<TermsSpec>,
     /// u₀.
     pub initial_guess: GuessSpec,
+    /// Damping of the inverse in Υ, relative to its largest singular value (default 0: the
+    /// plain inverse); bounds the gain where the model is nearly singular (PCC near straight).
+    #[serde(default)]
+    pub inverse_damping: Option<f64>,
     /// Zero-phase Q-filter cut-off (Hz), off by default.
     #[serde(default)]
     pub q_filter_hz: Option<f64>,
@@ -316,6 +325,9 @@ pub struct VariantSpec {
     /// Changed initial guess.
     #[serde(default)]
     pub initial_guess: Option<GuessSpec>,
+    /// Changed damping of the inverse.
+    #[serde(default)]
+    pub inverse_damping: Option<f64>,
 }
 
 /// Stopping rule.
@@ -420,6 +432,8 @@ pub struct Scenario {
     pub spec: ScenarioSpec,
     /// The robot (the learning model's).
     pub robot: Robot,
+    /// The true plant's own robot (`plant.robot`), if it has one.
+    pub plant_robot: Option<Robot>,
     /// Where the file was.
     pub path: PathBuf,
 }
@@ -464,15 +478,20 @@ pub enum ScenarioError {
 /// Reads and checks a scenario file.
 pub fn load_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
     let spec: ScenarioSpec = read_ron(path)?;
-    let robot_path = path.parent().unwrap_or(Path::new(".")).join(&spec.robot);
-    let robot = load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
-        path: path.to_owned(),
-        robot: spec.robot.clone(),
-        source,
-    })?;
+    let load = |file: &str| {
+        let robot_path = path.parent().unwrap_or(Path::new(".")).join(file);
+        load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
+            path: path.to_owned(),
+            robot: file.to_owned(),
+            source,
+        })
+    };
+    let robot = load(&spec.robot)?;
+    let plant_robot = spec.plant.robot.as_deref().map(load).transpose()?;
     let scenario = Scenario {
         spec,
         robot,
+        plant_robot,
         path: path.to_owned(),
     };
     scenario.check().map_err(|message| ScenarioError::Invalid {
@@ -482,12 +501,56 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
     Ok(scenario)
 }
 
+/// `line N: ` of the first line of `path` holding `key:` after one holding `within:` (for
+/// errors found after parsing); empty if the file or the keys are not found.
+fn line_of(path: &Path, within: &str, key: &str) -> String {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return String::new();
+    };
+    let mut inside = false;
+    for (i, line) in text.lines().enumerate() {
+        let code = line.split("//").next().unwrap_or("");
+        inside |= code.contains(&format!("{within}:"));
+        if inside && code.contains(&format!("{key}:")) {
+            return format!("line {}: ", i + 1);
+        }
+    }
+    String::new()
+}
+
+/// `robot` with the scenario's multiplicative plant errors applied (exact for factors of 1).
+fn scaled(robot: &RobotSpec, scale: &ScaleSpec) -> RobotSpec {
+    let mut out = robot.clone();
+    for s in &mut out.segments {
+        s.kappa *= scale.kappa.0;
+        s.kappa_phi = s.kappa_phi.map(|k| k * scale.kappa.0);
+        s.kappa_dl *= scale.kappa_dl.0;
+        s.mass *= scale.mass.0;
+        s.inertia = (
+            s.inertia.0 * scale.mass.0,
+            s.inertia.1 * scale.mass.0,
+            s.inertia.2 * scale.mass.0,
+        );
+        s.d *= scale.damping.0;
+        s.d_phi = s.d_phi.map(|d| d * scale.damping.0);
+        s.d_dl *= scale.damping.0;
+    }
+    match &mut out.actuation {
+        Some(ActuationSpec::TipTendons(t) | ActuationSpec::RoutedTendons(t)) => {
+            t.radius *= scale.tendon_radius.0;
+        }
+        Some(ActuationSpec::Direct { .. }) | None => {}
+    }
+    out
+}
+
 fn law_of(
     gain: GainSpec,
     kp: &GainValue,
     kv: &GainValue,
     w: f64,
     terms: Option<TermsSpec>,
+    inverse_damping: f64,
 ) -> LearningLaw {
     LearningLaw {
         gain: match gain {
@@ -512,6 +575,7 @@ fn law_of(
             Some(TermsSpec::Direct) => FeedbackTerms::Direct,
             _ => FeedbackTerms::ThroughGain,
         },
+        inverse_damping,
     }
 }
 
@@ -586,6 +650,10 @@ impl Scenario {
             names.push(&v.name);
         }
         let c = &self.spec.controller;
+        let dampings = std::iter::once(c.inverse_damping).chain(self.spec.variants.iter().map(|v| v.inverse_damping));
+        if let Some(d) = dampings.flatten().find(|d| !(d.is_finite() && *d >= 0.0)) {
+            return Err(format!("inverse_damping must be finite and >= 0 (got {d})"));
+        }
         c.kp.check("controller kp", p)?;
         c.kv.check("controller kv", p)?;
         for v in &self.spec.variants {
@@ -623,6 +691,24 @@ impl Scenario {
         }
         if self.spec.stop.max_iterations == 0 {
             return Err("stop.max_iterations must be at least 1".into());
+        }
+        let plant = &self.spec.plant;
+        plant
+            .measurement_noise
+            .check("plant.measurement_noise", p)
+            .map_err(|e| format!("{}{e}", line_of(&self.path, "plant", "measurement_noise")))?;
+        if (0..p).any(|i| plant.measurement_noise.component(i) < 0.0) || plant.actuator_noise < 0.0
+        {
+            return Err("plant noise levels must be >= 0".into());
+        }
+        let twin = self.twin()?;
+        if plant.initial_error.len() > twin.model.dof() {
+            return Err(format!(
+                "{}plant.initial_error has {} values, the plant has {} coordinates",
+                line_of(&self.path, "plant", "initial_error"),
+                plant.initial_error.len(),
+                twin.model.dof()
+            ));
         }
         Ok(())
     }
@@ -712,10 +798,74 @@ impl Scenario {
         }
     }
 
-    /// The simulated plant (the robot plus the scenario's differences).
+    /// The true plant's robot: `plant.robot` or the scenario's, with `plant.scale` applied.
+    pub fn true_robot(&self) -> Result<Robot, String> {
+        let base = self.plant_robot.as_ref().unwrap_or(&self.robot);
+        let Some(scale) = &self.spec.plant.scale else {
+            return Ok(base.clone());
+        };
+        scaled(&base.spec, scale)
+            .build()
+            .map_err(|e| format!("{}plant.scale: {e}", line_of(&self.path, "plant", "scale")))
+    }
+
+    /// How the learning model reads the true plant, `None` when their coordinates agree.
+    fn model_view(&self, plant: &Robot) -> Result<Option<ModelView>, String> {
+        let field = || {
+            format!(
+                "{}plant.robot {:?}",
+                line_of(&self.path, "plant", "robot"),
+                self.spec.plant.robot.as_deref().unwrap_or(&self.spec.robot)
+            )
+        };
+        let (model, true_model) = (&self.robot.model, &plant.model);
+        if true_model.inputs() != model.inputs() {
+            return Err(format!(
+                "{}: the plant has {} actuators, the learning model {}: the input cannot be shared",
+                field(),
+                true_model.inputs(),
+                model.inputs()
+            ));
+        }
+        let map = CoordinateMap::new(true_model.chain(), model.chain())
+            .map_err(|e| format!("{}: its outputs cannot be mapped into the model's: {e}", field()))?;
+        if map.is_identity() {
+            return Ok(None);
+        }
+        Ok(Some(ModelView {
+            chain: model.chain().clone(),
+            map,
+            start: self.model_initial_q()?,
+        }))
+    }
+
+    /// The initial configuration in the learning model's coordinates.
+    fn model_initial_q(&self) -> Result<Vec<f64>, String> {
+        match &self.spec.initial_q {
+            Some(q) => Ok(q.clone()),
+            None => {
+                let lm = self.learning_model();
+                let start = self.start_output();
+                let reference = ilc::Reference {
+                    time: vec![0.0],
+                    y: vec![start.clone()],
+                    ydot: vec![start.clone() * 0.0],
+                    yddot: vec![start * 0.0],
+                };
+                let [q, _, _] = lm
+                    .desired_configurations(&reference)
+                    .map_err(|e| format!("initial_q: {e}"))?;
+                Ok(q[0].iter().copied().collect())
+            }
+        }
+    }
+
+    /// The simulated plant (the true robot plus the scenario's differences).
     pub fn twin(&self) -> Result<Twin, String> {
         let spec = &self.spec;
-        let last = self.robot.model.segments().len() - 1;
+        let plant = self.true_robot()?;
+        let view = self.model_view(&plant)?;
+        let last = plant.model.segments().len() - 1;
         let extra: Vec<Payload> = spec
             .plant
             .payloads
@@ -726,13 +876,12 @@ impl Scenario {
                 s: p.s,
             })
             .collect();
-        let mut payloads = self.robot.model.payloads().to_vec();
+        let mut payloads = plant.model.payloads().to_vec();
         payloads.extend(extra.iter().copied());
-        let model = self
-            .robot
+        let model = plant
             .model
             .with_payloads(payloads)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| format!("plant.payloads: {e}"))?;
         let differences = PlantDifferences {
             extra_payloads: extra,
             hits: spec
@@ -770,26 +919,18 @@ impl Scenario {
             pcc_min_bend: sim.pcc_min_bend,
             ..SimSettings::default()
         };
-        let initial_q = match &spec.initial_q {
-            Some(q) => q.clone(),
-            None => {
-                let lm = self.learning_model();
-                let start = self.start_output();
-                let reference = ilc::Reference {
-                    time: vec![0.0],
-                    y: vec![start.clone()],
-                    ydot: vec![start.clone() * 0.0],
-                    yddot: vec![start * 0.0],
-                };
-                let [q, _, _] = lm
-                    .desired_configurations(&reference)
-                    .map_err(|e| format!("initial_q: {e}"))?;
-                q[0].iter().copied().collect()
-            }
+        let model_q = self.model_initial_q()?;
+        // The same physical start in the plant's coordinates.
+        let initial_q = match &view {
+            Some(_) => CoordinateMap::new(self.robot.model.chain(), model.chain())
+                .map_err(|e| format!("initial_q: {e}"))?
+                .apply(&model_q, &[]),
+            None => model_q,
         };
         Ok(Twin {
             model,
             output: self.robot.output.clone(),
+            view,
             inputs: self.input_map(),
             differences,
             settings,
@@ -800,6 +941,7 @@ impl Scenario {
     /// The scenario's controller and its variants.
     pub fn controllers(&self) -> Vec<ControllerSetup> {
         let c = &self.spec.controller;
+        let default_damping = self.learning_model().default_inverse_damping();
         let mut out = vec![ControllerSetup {
             name: "ilc".into(),
             law: law_of(
@@ -808,6 +950,7 @@ impl Scenario {
                 &c.kv,
                 c.acceleration_weight,
                 c.feedback_terms,
+                c.inverse_damping.unwrap_or(default_damping),
             ),
             initial_guess: guess_of(c.initial_guess),
         }];
@@ -820,6 +963,9 @@ impl Scenario {
                     v.kv.as_ref().unwrap_or(&c.kv),
                     v.acceleration_weight.unwrap_or(c.acceleration_weight),
                     v.feedback_terms.or(c.feedback_terms),
+                    v.inverse_damping
+                        .or(c.inverse_damping)
+                        .unwrap_or(default_damping),
                 ),
                 initial_guess: guess_of(v.initial_guess.unwrap_or(c.initial_guess)),
             });

@@ -63,6 +63,7 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
     let twin = Twin {
         model,
         output: kinematics::OutputMap::Identity,
+        view: None,
         inputs: InputMap::Direct,
         differences: PlantDifferences::default(),
         settings,
@@ -85,6 +86,7 @@ fn position_and_velocity_law() -> LearningLaw {
         kv: 0.5.into(),
         acceleration_weight: 0.0,
         feedback_terms: FeedbackTerms::Direct,
+        inverse_damping: 0.0,
     }
 }
 
@@ -114,6 +116,7 @@ fn model_inverse_gain_meets_the_contraction_condition_and_the_papers_does_not() 
         kv: 1.0.into(),
         acceleration_weight: 1.0,
         feedback_terms: FeedbackTerms::ThroughGain,
+        inverse_damping: 0.0,
     };
     let (learner, mut plant) = setup(mi.clone(), 2);
     let u0 = initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
