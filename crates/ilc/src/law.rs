@@ -204,7 +204,11 @@ impl LearningModel {
                 kinematics::Parametrization::Pcc | kinematics::Parametrization::Poly { .. }
             )
         });
-        if has_phi { DEFAULT_INVERSE_DAMPING } else { 0.0 }
+        if has_phi {
+            DEFAULT_INVERSE_DAMPING
+        } else {
+            0.0
+        }
     }
 
     /// `q` with every PCC bend at least [`MODEL_MIN_BEND`] in magnitude (sign kept, 0 → +).

@@ -13,9 +13,8 @@ mod qfilter;
 mod reference;
 
 pub use law::{
-    FeedbackTerms, InitialGuess, LawError, LearningGain, LearningLaw, LearningModel,
-    DEFAULT_INVERSE_DAMPING, MODEL_MIN_BEND,
-    OutputGain, Update, initial_guess,
+    DEFAULT_INVERSE_DAMPING, FeedbackTerms, InitialGuess, LawError, LearningGain, LearningLaw,
+    LearningModel, MODEL_MIN_BEND, OutputGain, Update, initial_guess,
 };
 pub use learner::{
     IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, pd_baseline,

@@ -76,7 +76,9 @@ impl CoordinateMap {
             use Parametrization::{DeltaPcc, Pcc, Poly};
             let (pa, pb) = (a[i].parametrization(), b[i].parametrization());
             let map = match (pa, pb) {
-                (Pcc | Poly { order: 0 }, Pcc | Poly { order: 0 }) => SegmentMap::Same { scale: 1.0 },
+                (Pcc | Poly { order: 0 }, Pcc | Poly { order: 0 }) => {
+                    SegmentMap::Same { scale: 1.0 }
+                }
                 (Poly { order: x }, Poly { order: y }) if x == y => SegmentMap::Same { scale: 1.0 },
                 (DeltaPcc { d_delta: x }, DeltaPcc { d_delta: y }) => {
                     SegmentMap::Same { scale: y / x }
@@ -275,7 +277,10 @@ mod tests {
         assert!(err.to_string().contains("segment 0"), "{err}");
         let one = Chain::new(vec![Segment::new(Parametrization::Pcc, 0.1)]);
         let err = CoordinateMap::new(&one, &chain(Parametrization::Pcc)).unwrap_err();
-        assert!(matches!(err, CoordinateMapError::SegmentCount { from: 1, to: 2 }));
+        assert!(matches!(
+            err,
+            CoordinateMapError::SegmentCount { from: 1, to: 2 }
+        ));
         assert!(CoordinateMap::new(&poly, &poly).unwrap().is_identity());
     }
 

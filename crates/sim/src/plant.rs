@@ -253,11 +253,17 @@ impl Twin {
         let mut data = dynamics::Data::<f64>::new(&self.model);
         let mut gains = Vec::with_capacity(record.time.len());
         for k in 0..record.time.len() {
-            let (q, qdot) = (record.plant_q[k].as_slice(), record.plant_qdot[k].as_slice());
+            let (q, qdot) = (
+                record.plant_q[k].as_slice(),
+                record.plant_qdot[k].as_slice(),
+            );
             dynamics::forward_dynamics(&self.model, &mut data, q, qdot, &offset, None)
                 .map_err(|e| format!("t = {:.3} s: {e}", record.time[k]))?;
             let chol = data.mass_matrix.clone().cholesky().ok_or_else(|| {
-                format!("t = {:.3} s: the plant's mass matrix is singular", record.time[k])
+                format!(
+                    "t = {:.3} s: the plant's mass matrix is singular",
+                    record.time[k]
+                )
             })?;
             let minv_a = chol.solve(&(&data.actuation * &du_dv));
             gains.push(self.output_jacobian(q, record.q[k].as_slice()) * minv_a);

@@ -190,7 +190,11 @@ impl Rhs<'_> {
                 .zip(qdot)
                 .map(|(&x, &d)| num_dual::Dual::new(x, d))
                 .collect();
-            let start = self.twin.view.as_ref().map_or(&[][..], |v| v.start.as_slice());
+            let start = self
+                .twin
+                .view
+                .as_ref()
+                .map_or(&[][..], |v| v.start.as_slice());
             let y = self.twin.observe(&seeded, start);
             for i in 0..p.min(y.len()) {
                 let e = T::from(yd[i]) - y[i].re;
@@ -394,10 +398,7 @@ impl<'a, 'r> Recorder<'a, 'r> {
         rng: &'a mut StdRng,
     ) -> Self {
         let sigma = &twin.differences.measurement_noise;
-        let noise = sigma
-            .iter()
-            .any(|&s| s > 0.0)
-            .then(|| (sigma.clone(), rng));
+        let noise = sigma.iter().any(|&s| s > 0.0).then(|| (sigma.clone(), rng));
         Self {
             twin,
             rhs,
@@ -477,8 +478,14 @@ impl<'a, 'r> Recorder<'a, 'r> {
         let saturated = self.rhs.inputs(time, q, qdot, &mut v, &mut u);
         let r = &mut self.record;
         r.time.push(time);
-        r.q.push(DVector::from_iterator(mapped.len(), mapped.iter().map(|d| d.re)));
-        r.qdot.push(DVector::from_iterator(mapped.len(), mapped.iter().map(|d| d.eps)));
+        r.q.push(DVector::from_iterator(
+            mapped.len(),
+            mapped.iter().map(|d| d.re),
+        ));
+        r.qdot.push(DVector::from_iterator(
+            mapped.len(),
+            mapped.iter().map(|d| d.eps),
+        ));
         r.plant_q.push(DVector::from_column_slice(q));
         r.plant_qdot.push(DVector::from_column_slice(qdot));
         r.y.push(y);

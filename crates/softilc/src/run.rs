@@ -62,6 +62,15 @@ pub struct RunSummary {
     pub rms: Vec<f64>,
 }
 
+impl RunSummary {
+    fn sigmas(&self) -> (Vec<Option<f64>>, Vec<Option<f64>>) {
+        self.per_iteration
+            .iter()
+            .map(|i| (i.sigma, i.sigma_true_plant))
+            .unzip()
+    }
+}
+
 /// PD baseline figures.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct BaselineSummary {
@@ -302,7 +311,8 @@ fn columns(v: &[DVector<f64>]) -> Vec<Vec<f64>> {
 /// What `figures/rms` shows, copied out of the summary so that drawing holds no lock.
 struct RmsCurves {
     title: String,
-    curves: Vec<(String, Vec<f64>)>,
+    /// Per controller: name, RMS, σ̄ on the model, σ̄ on the true plant.
+    curves: Vec<(String, Vec<f64>, Vec<Option<f64>>, Vec<Option<f64>>)>,
     pd_rms: Option<f64>,
 }
 
@@ -313,7 +323,10 @@ impl RmsCurves {
             curves: summary
                 .runs
                 .iter()
-                .map(|r| (r.controller.clone(), r.rms.clone()))
+                .map(|r| {
+                    let (sigma, truth) = r.sigmas();
+                    (r.controller.clone(), r.rms.clone(), sigma, truth)
+                })
                 .collect(),
             pd_rms: summary.pd_baseline.map(|b| b.rms),
         }
@@ -324,7 +337,12 @@ impl RmsCurves {
         let series: Vec<figures::RmsSeries<'_>> = self
             .curves
             .iter()
-            .map(|(label, rms)| figures::RmsSeries { label, rms })
+            .map(|(label, rms, sigma, truth)| figures::RmsSeries {
+                label,
+                rms,
+                sigma,
+                sigma_true_plant: truth,
+            })
             .collect();
         figures::rms_figure(
             &dir.join("rms"),

@@ -10,12 +10,10 @@ use ilc::{
     FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, OutputGain, PdGains,
     StopMeasure, StopRule,
 };
+use kinematics::CoordinateMap;
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Deserialize;
-use kinematics::CoordinateMap;
-use sim::{
-    Hit, InputMap, Integrator, ModelView, PlantDifferences, SimSettings, Trajectory, Twin,
-};
+use sim::{Hit, InputMap, Integrator, ModelView, PlantDifferences, SimSettings, Trajectory, Twin};
 use std::path::{Path, PathBuf};
 
 /// A scenario file as written.
@@ -650,7 +648,8 @@ impl Scenario {
             names.push(&v.name);
         }
         let c = &self.spec.controller;
-        let dampings = std::iter::once(c.inverse_damping).chain(self.spec.variants.iter().map(|v| v.inverse_damping));
+        let dampings = std::iter::once(c.inverse_damping)
+            .chain(self.spec.variants.iter().map(|v| v.inverse_damping));
         if let Some(d) = dampings.flatten().find(|d| !(d.is_finite() && *d >= 0.0)) {
             return Err(format!("inverse_damping must be finite and >= 0 (got {d})"));
         }
@@ -827,8 +826,12 @@ impl Scenario {
                 model.inputs()
             ));
         }
-        let map = CoordinateMap::new(true_model.chain(), model.chain())
-            .map_err(|e| format!("{}: its outputs cannot be mapped into the model's: {e}", field()))?;
+        let map = CoordinateMap::new(true_model.chain(), model.chain()).map_err(|e| {
+            format!(
+                "{}: its outputs cannot be mapped into the model's: {e}",
+                field()
+            )
+        })?;
         if map.is_identity() {
             return Ok(None);
         }

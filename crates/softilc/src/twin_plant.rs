@@ -29,10 +29,11 @@ impl Plant for TwinPlant {
             .twin
             .run_trial(iteration, feedforward, fb.as_ref())
             .map_err(|e| PlantError(e.to_string()))?;
-        let gains = self
-            .twin
-            .input_gains(&r)
-            .map_err(|e| PlantError(format!("iteration {iteration}: the plant's input gain: {e}")))?;
+        let gains = self.twin.input_gains(&r).map_err(|e| {
+            PlantError(format!(
+                "iteration {iteration}: the plant's input gain: {e}"
+            ))
+        })?;
         Ok(TrialData {
             true_input_gain: Some(gains),
             saturated_samples: r.saturated.iter().filter(|&&s| s).count(),

@@ -151,10 +151,14 @@ fn rms_figure_draws_curves_lines_and_legend() {
         RmsSeries {
             label: "P-type ILC",
             rms: &a,
+            sigma: &[],
+            sigma_true_plant: &[],
         },
         RmsSeries {
             label: "model <based>",
             rms: &b,
+            sigma: &[],
+            sigma_true_plant: &[],
         },
     ];
     rms_figure(&stem, "Learning curves", &series, Some(0.05), Some(1e-3)).expect("rms figure");
@@ -188,6 +192,39 @@ fn rms_figure_draws_curves_lines_and_legend() {
         "the SVG has polylines for the data"
     );
     assert!(svg.contains("10⁻²"), "log-scale tick labels");
+    clean(&dir);
+}
+
+#[test]
+fn rms_figure_adds_a_sigma_panel_when_sigma_says_more_than_one() {
+    let dir = out_dir("rms-sigma");
+    let rms: Vec<f64> = (0..6).map(|j| 0.1 * 0.5f64.powi(j)).collect();
+    let model: Vec<Option<f64>> = (0..6).map(|j| (j < 5).then_some(0.5)).collect();
+    let truth: Vec<Option<f64>> = (0..6).map(|j| (j < 5).then_some(1.4)).collect();
+    let ones: Vec<Option<f64>> = (0..6).map(|j| (j < 5).then_some(1.0)).collect();
+    let flat = [RmsSeries {
+        label: "w = 0",
+        rms: &rms,
+        sigma: &ones,
+        sigma_true_plant: &ones,
+    }];
+    rms_figure(&dir.join("flat"), "σ̄ ≡ 1", &flat, None, None).expect("figure");
+    read_figure(&dir.join("flat"), 900, 600);
+    let series = [RmsSeries {
+        label: "model inverse",
+        rms: &rms,
+        sigma: &model,
+        sigma_true_plant: &truth,
+    }];
+    rms_figure(&dir.join("sigma"), "with σ̄", &series, None, Some(1e-3)).expect("figure");
+    let (pixels, svg) = read_figure(&dir.join("sigma"), 900, 900);
+    assert!(
+        count_colour(&pixels, BLUE) > 400,
+        "curve and σ̄ lines in blue"
+    );
+    for text in ["σ̄ (eq. 27)", "on the model", "on the true plant", "σ̄ = 1"] {
+        assert!(svg.contains(text), "the SVG has the text {text:?}");
+    }
     clean(&dir);
 }
 
@@ -316,18 +353,26 @@ fn odd_data_gives_valid_files() {
         RmsSeries {
             label: "with NaN",
             rms: &nan,
+            sigma: &[],
+            sigma_true_plant: &[],
         },
         RmsSeries {
             label: "constant",
             rms: &constant,
+            sigma: &[],
+            sigma_true_plant: &[],
         },
         RmsSeries {
             label: "empty",
             rms: &empty,
+            sigma: &[],
+            sigma_true_plant: &[],
         },
         RmsSeries {
             label: "all NaN",
             rms: &all_nan,
+            sigma: &[],
+            sigma_true_plant: &[],
         },
     ];
     rms_figure(
