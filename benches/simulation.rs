@@ -1,4 +1,5 @@
-//! Trials and learning runs: one 5 s 2PCC trial, and the whole `sim-2pcc` scenario.
+//! Trials and learning runs: one 5 s 2PCC trial, the true plant's gain along it, and the whole
+//! `sim-2pcc` scenario.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DVector;
@@ -38,6 +39,12 @@ fn simulation_benches(c: &mut Criterion) {
     };
     c.bench_function("trial/2pcc-bdf-baseline", |b| {
         b.iter(|| bdf.run_trial(0, black_box(&input), None).map(|r| r.q.len()))
+    });
+
+    // The true plant's ∂ÿ/∂v along that trial (σ̄ on the plant): a cost every twin trial adds.
+    let record = twin.run_trial(0, &input, None).expect("trial");
+    c.bench_function("true_input_gain/2pcc", |b| {
+        b.iter(|| twin.input_gains(black_box(&record)).map(|g| g.len()))
     });
 
     let zero = vec![DVector::zeros(3); samples];

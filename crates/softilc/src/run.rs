@@ -182,7 +182,8 @@ fn write_trace(
         .with_context(|| format!("writing {}", path.display()))
 }
 
-fn summary_of(report: &IterationReport) -> IterationSummary {
+/// `plant_is_model`: the trials ran on the learning model itself, so σ̄ on the plant is σ̄.
+fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummary {
     let ErrorMetrics {
         rms,
         max_error,
@@ -196,7 +197,9 @@ fn summary_of(report: &IterationReport) -> IterationSummary {
         final_error,
         lambda_norm,
         sigma: report.contraction,
-        sigma_true_plant: report.plant_contraction,
+        sigma_true_plant: report
+            .plant_contraction
+            .or(report.contraction.filter(|_| plant_is_model)),
         saturated_samples: report.saturated_samples,
     }
 }
@@ -234,9 +237,13 @@ impl Progress {
     }
 
     fn iteration(&self, prefix: (&str, &str), report: &IterationReport) {
-        let sigma = report
-            .contraction
-            .map_or(String::new(), |s| format!("  σ̄ {s:.3}"));
+        let sigma = match (report.contraction, report.plant_contraction) {
+            (Some(model), Some(truth)) if (model - truth).abs() > 5e-4 * model.abs() => {
+                format!("  σ̄ {model:.3} (true plant {truth:.3})")
+            }
+            (Some(model), _) => format!("  σ̄ {model:.3}"),
+            (None, _) => String::new(),
+        };
         let figures = format!(
             "RMS {:.5}  max {:.5}{sigma}",
             report.metrics.rms, report.metrics.max_error
@@ -526,7 +533,10 @@ impl RunContext<'_> {
                     ..
                 } = &mut *state;
                 let run = &mut summary.runs[index];
-                run.per_iteration.push(summary_of(report));
+                run.per_iteration.push(summary_of(
+                    report,
+                    self.rig.is_none() && self.scenario.plant_is_model(),
+                ));
                 run.rms.push(report.metrics.rms);
                 run.iterations = run.per_iteration.len();
                 if index == 0 {
@@ -772,6 +782,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
                     let mut plant = TwinPlant {
                         twin: context.twin.clone(),
                         reference: context.trajectory.clone(),
+                        report_true_gain: !scenario.plant_is_model(),
                     };
                     context.learn(index, setup, inertia_bound, &mut plant)
                 });
@@ -782,6 +793,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
                     let mut plant = TwinPlant {
                         twin: context.twin.clone(),
                         reference: context.trajectory.clone(),
+                        report_true_gain: !scenario.plant_is_model(),
                     };
                     context.baseline(gains, &mut plant)
                 });

@@ -797,6 +797,13 @@ impl Scenario {
         }
     }
 
+    /// Whether the simulated plant's dynamics are the learning model's (no `plant.robot`,
+    /// `plant.scale` or unmodelled payloads; hits and noise are not dynamics).
+    pub fn plant_is_model(&self) -> bool {
+        let plant = &self.spec.plant;
+        plant.robot.is_none() && plant.scale.is_none() && plant.payloads.is_empty()
+    }
+
     /// The true plant's robot: `plant.robot` or the scenario's, with `plant.scale` applied.
     pub fn true_robot(&self) -> Result<Robot, String> {
         let base = self.plant_robot.as_ref().unwrap_or(&self.robot);

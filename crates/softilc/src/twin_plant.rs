@@ -11,6 +11,9 @@ pub struct TwinPlant {
     pub twin: Twin,
     /// The task's reference (used by PD feedback).
     pub reference: Trajectory,
+    /// Whether trials carry the true plant's `∂ÿ/∂v` (≈ 11 % of a trial's cost): only worth it
+    /// where the plant's dynamics differ from the learning model's.
+    pub report_true_gain: bool,
 }
 
 impl Plant for TwinPlant {
@@ -29,13 +32,17 @@ impl Plant for TwinPlant {
             .twin
             .run_trial(iteration, feedforward, fb.as_ref())
             .map_err(|e| PlantError(e.to_string()))?;
-        let gains = self.twin.input_gains(&r).map_err(|e| {
-            PlantError(format!(
-                "iteration {iteration}: the plant's input gain: {e}"
-            ))
-        })?;
+        let gains = if self.report_true_gain {
+            Some(self.twin.input_gains(&r).map_err(|e| {
+                PlantError(format!(
+                    "iteration {iteration}: the plant's input gain: {e}"
+                ))
+            })?)
+        } else {
+            None
+        };
         Ok(TrialData {
-            true_input_gain: Some(gains),
+            true_input_gain: gains,
             saturated_samples: r.saturated.iter().filter(|&&s| s).count(),
             time: r.time,
             q: r.q,

@@ -74,6 +74,7 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
         TwinPlant {
             twin,
             reference: traj,
+            report_true_gain: false,
         },
     )
 }

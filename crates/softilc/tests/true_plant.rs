@@ -209,8 +209,13 @@ fn sigma_on_the_true_plant_is_the_models_when_they_agree_and_differs_when_they_d
             it.sigma_true_plant.expect("true σ̄"),
         )
     };
+    // A scale of 1 makes the twin compute the plant's own gain (it is the model's).
     let nominal = run(
-        &write(&dir, "nominal", &short_track("nominal", "", law)),
+        &write(
+            &dir,
+            "nominal",
+            &short_track("nominal", "scale: (mass: 1.0)", law),
+        ),
         &dir.join("out-nominal"),
     );
     let (model, truth) = sigmas(&nominal);
