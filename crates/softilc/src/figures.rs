@@ -928,10 +928,10 @@ impl RmsFigure<'_> {
                     .map(|(j, v)| v.filter(|&v| positive(v)).map(|v| (j as f64, v.log10())))
                     .collect()
             };
-            for run in runs(points(s.sigma).into_iter()) {
+            for run in runs(points(s.sigma)) {
                 chart.draw_series(LineSeries::new(run, color.stroke_width(2)))?;
             }
-            for run in runs(points(s.sigma_true_plant).into_iter()) {
+            for run in runs(points(s.sigma_true_plant)) {
                 chart.draw_series(DashedLineSeries::new(run, 8, 5, color.stroke_width(2)))?;
             }
         }

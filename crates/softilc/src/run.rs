@@ -316,10 +316,12 @@ fn columns(v: &[DVector<f64>]) -> Vec<Vec<f64>> {
 }
 
 /// What `figures/rms` shows, copied out of the summary so that drawing holds no lock.
+/// One controller's curves: name, RMS, σ̄ on the model, σ̄ on the true plant.
+type Curve = (String, Vec<f64>, Vec<Option<f64>>, Vec<Option<f64>>);
+
 struct RmsCurves {
     title: String,
-    /// Per controller: name, RMS, σ̄ on the model, σ̄ on the true plant.
-    curves: Vec<(String, Vec<f64>, Vec<Option<f64>>, Vec<Option<f64>>)>,
+    curves: Vec<Curve>,
     pd_rms: Option<f64>,
 }
 
