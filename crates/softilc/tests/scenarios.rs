@@ -138,9 +138,27 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
 
 #[test]
 fn a_failing_run_keeps_what_it_recorded_and_says_why() {
-    // Regulation from u0 = 0 reaches the Pcc singularity in a later iteration.
-    let out = temp_dir("regulation").join("out");
-    let status = run_quietly(&repo().join("scenarios/regulation.ron"), &out);
+    // Regulation on a PCC *plant* (a simulated arm that really is singular at straight), with
+    // the plain inverse, reaches the Pcc singularity in a later iteration.
+    let dir = temp_dir("regulation");
+    let robots = repo().join("scenarios/robots");
+    let text = std::fs::read_to_string(repo().join("scenarios/regulation.ron"))
+        .expect("regulation")
+        .replace("    plant: (robot: \"robots/rig-delta-pcc.ron\"),\n", "")
+        .replace(
+            "tension_limits: (0.1, 200.0))",
+            "tension_limits: (0.1, 100.0), inverse_damping: 0.0)",
+        )
+        .replace(
+            "    stop: (",
+            "    simulation: (pcc_min_bend: 1e-8),\n    stop: (",
+        )
+        .replace("\"robots/", &format!("\"{}/", robots.display()));
+    assert!(!text.contains("plant:") && text.contains("inverse_damping: 0.0"));
+    let file = dir.join("regulation.ron");
+    std::fs::write(&file, text).expect("write");
+    let out = dir.join("out");
+    let status = run_quietly(&file, &out);
     assert!(
         status.success(),
         "a failed learning run is a result, not a crash"
