@@ -76,7 +76,9 @@ impl CoordinateMap {
             use Parametrization::{DeltaPcc, Pcc, Poly};
             let (pa, pb) = (a[i].parametrization(), b[i].parametrization());
             let map = match (pa, pb) {
-                (Pcc | Poly { order: 0 }, Pcc | Poly { order: 0 }) => SegmentMap::Same { scale: 1.0 },
+                (Pcc | Poly { order: 0 }, Pcc | Poly { order: 0 }) => {
+                    SegmentMap::Same { scale: 1.0 }
+                }
                 (Poly { order: x }, Poly { order: y }) if x == y => SegmentMap::Same { scale: 1.0 },
                 (DeltaPcc { d_delta: x }, DeltaPcc { d_delta: y }) => {
                     SegmentMap::Same { scale: y / x }
@@ -134,9 +136,7 @@ impl CoordinateMap {
         for &(map, a, b, width) in &self.segments {
             match map {
                 SegmentMap::Same { scale } => {
-                    for k in 0..width {
-                        out[b + k] = q[a + k];
-                    }
+                    out[b..b + width].copy_from_slice(&q[a..a + width]);
                     if scale != 1.0 {
                         out[b] *= T::from(scale);
                         out[b + 1] *= T::from(scale);
@@ -219,8 +219,8 @@ mod tests {
             phi2 in -3.0..3.0f64, theta2 in 0.01..1.5f64,
         ) {
             let (pcc, delta) = (chain(Parametrization::Pcc), chain(DELTA));
-            let there = CoordinateMap::new(&pcc, &delta).unwrap();
-            let back = CoordinateMap::new(&delta, &pcc).unwrap();
+            let there = CoordinateMap::new(&pcc, &delta).expect("mappable");
+            let back = CoordinateMap::new(&delta, &pcc).expect("mappable");
             let q = [phi, theta, dl, phi2, theta2, 0.0];
             let d = there.apply(&q, &[]);
             let q2 = back.apply(&d, &q);
@@ -237,7 +237,7 @@ mod tests {
             dx in -1.0..1.0f64, dy in -1.0..1.0f64, v in prop::array::uniform3(-1.0..1.0f64),
         ) {
             prop_assume!(dx.hypot(dy) > 0.05);
-            let map = CoordinateMap::new(&chain(DELTA), &chain(Parametrization::Pcc)).unwrap();
+            let map = CoordinateMap::new(&chain(DELTA), &chain(Parametrization::Pcc)).expect("mappable");
             let q = [dx, dy, 0.0, 0.0, 0.0, 0.0];
             let qdot = [v[0], v[1], v[2], 0.0, 0.0, 0.0];
             let near = map.apply(&q, &[]);
@@ -256,7 +256,8 @@ mod tests {
 
     #[test]
     fn phi_stays_on_the_branch_of_its_neighbour_and_holds_when_straight() {
-        let map = CoordinateMap::new(&chain(DELTA), &chain(Parametrization::Pcc)).unwrap();
+        let map =
+            CoordinateMap::new(&chain(DELTA), &chain(Parametrization::Pcc)).expect("mappable");
         // atan2 gives −π + 0.1; near φ = π it is read as π + 0.1.
         let q = [-(0.1f64.cos()), -(0.1f64.sin()), 0.0, 0.0, 0.0, 0.0];
         let near = [PI, 1.0, 0.0, 0.0, 0.0, 0.0];
@@ -271,19 +272,26 @@ mod tests {
     #[test]
     fn unmappable_chains_are_named() {
         let poly = chain(Parametrization::Poly { order: 2 });
-        let err = CoordinateMap::new(&poly, &chain(Parametrization::Pcc)).unwrap_err();
+        let err = CoordinateMap::new(&poly, &chain(Parametrization::Pcc)).expect_err("unmappable");
         assert!(err.to_string().contains("segment 0"), "{err}");
         let one = Chain::new(vec![Segment::new(Parametrization::Pcc, 0.1)]);
-        let err = CoordinateMap::new(&one, &chain(Parametrization::Pcc)).unwrap_err();
-        assert!(matches!(err, CoordinateMapError::SegmentCount { from: 1, to: 2 }));
-        assert!(CoordinateMap::new(&poly, &poly).unwrap().is_identity());
+        let err = CoordinateMap::new(&one, &chain(Parametrization::Pcc)).expect_err("unmappable");
+        assert!(matches!(
+            err,
+            CoordinateMapError::SegmentCount { from: 1, to: 2 }
+        ));
+        assert!(
+            CoordinateMap::new(&poly, &poly)
+                .expect("mappable")
+                .is_identity()
+        );
     }
 
     #[test]
     fn delta_scales_rescale_the_bend_coordinates() {
         let a = chain(DELTA);
         let b = chain(Parametrization::DeltaPcc { d_delta: 2.0 });
-        let map = CoordinateMap::new(&a, &b).unwrap();
+        let map = CoordinateMap::new(&a, &b).expect("mappable");
         let q = [0.1, -0.2, 0.003, 0.3, 0.4, 0.0];
         let mapped = map.apply(&q, &[]);
         assert_eq!(mapped, vec![0.2, -0.4, 0.003, 0.6, 0.8, 0.0]);

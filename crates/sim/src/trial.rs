@@ -390,10 +390,7 @@ impl<'a, 'r> Recorder<'a, 'r> {
         rng: &'a mut StdRng,
     ) -> Self {
         let sigma = &twin.differences.measurement_noise;
-        let noise = sigma
-            .iter()
-            .any(|&s| s > 0.0)
-            .then(|| (sigma.clone(), rng));
+        let noise = sigma.iter().any(|&s| s > 0.0).then(|| (sigma.clone(), rng));
         Self {
             twin,
             rhs,
