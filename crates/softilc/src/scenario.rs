@@ -464,22 +464,30 @@ pub enum ScenarioError {
 /// Reads and checks a scenario file.
 pub fn load_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
     let spec: ScenarioSpec = read_ron(path)?;
-    let robot_path = path.parent().unwrap_or(Path::new(".")).join(&spec.robot);
-    let robot = load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
-        path: path.to_owned(),
-        robot: spec.robot.clone(),
-        source,
-    })?;
-    let scenario = Scenario {
-        spec,
-        robot,
-        path: path.to_owned(),
-    };
-    scenario.check().map_err(|message| ScenarioError::Invalid {
-        path: path.to_owned(),
-        message,
-    })?;
-    Ok(scenario)
+    Scenario::from_spec(spec, path)
+}
+
+impl Scenario {
+    /// A scenario from its (possibly edited) spec, as if read from `path`: loads the robot
+    /// relative to `path` and makes the checks of [`load_scenario`].
+    pub fn from_spec(spec: ScenarioSpec, path: &Path) -> Result<Scenario, ScenarioError> {
+        let robot_path = path.parent().unwrap_or(Path::new(".")).join(&spec.robot);
+        let robot = load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
+            path: path.to_owned(),
+            robot: spec.robot.clone(),
+            source,
+        })?;
+        let scenario = Scenario {
+            spec,
+            robot,
+            path: path.to_owned(),
+        };
+        scenario.check().map_err(|message| ScenarioError::Invalid {
+            path: path.to_owned(),
+            message,
+        })?;
+        Ok(scenario)
+    }
 }
 
 fn law_of(
