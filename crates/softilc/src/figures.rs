@@ -4,6 +4,7 @@
 //! - [`rms_figure`]: learning curves, the RMS tracking error versus the iteration j on a log scale.
 //! - [`tracking_figure`]: reference and measured outputs versus time, one panel per output component.
 //! - [`backbone_figure`]: backbone snapshots in two side views (x–z and y–z) at equal aspect ratio.
+//! - [`heatmap_figure`]: a two-axis parameter sweep, one coloured cell per run, failed runs marked.
 //!
 //! Text is DejaVu Sans, embedded in the binary and rasterised with the pure-Rust `ab_glyph`, so no system
 //! font library is needed; the SVG names the generic family `sans-serif` (its layout was measured with
@@ -35,6 +36,9 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters_backend::{BackendColor, BackendCoord, BackendTextStyle, DrawingErrorKind};
+
+mod heatmap;
+pub use heatmap::{HeatCell, HeatMap, heatmap_figure};
 
 /// One learning curve: `rms[j]` is the RMS tracking error of iteration (trial) j = 0, 1, ….
 #[derive(Debug, Clone, Copy)]
