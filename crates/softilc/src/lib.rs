@@ -22,6 +22,7 @@ mod report;
 mod robot_file;
 mod run;
 mod scenario;
+mod sweep;
 mod twin_plant;
 
 pub use hardware_run::{
@@ -35,4 +36,9 @@ pub use run::{
     Summary, run_scenario, run_speed_series,
 };
 pub use scenario::{Scenario, ScenarioError, ScenarioSpec, load_scenario};
+pub use sweep::{
+    AxisSpec, AxisSummary, CaseSpec, CellSummary, Overrides, SWEEP_FIELDS, Sweep, SweepCell,
+    SweepError, SweepMeasure, SweepOptions, SweepSpec, SweepSummary, SweepValue, apply_override,
+    cell_text, load_sweep, run_sweep,
+};
 pub use twin_plant::TwinPlant;

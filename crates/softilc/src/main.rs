@@ -56,6 +56,21 @@ enum Command {
         #[command(flatten)]
         hardware: HardwareArgs,
     },
+    /// Run a sweep (RON): its scenarios over a grid of overrides or named cases, one cell per
+    /// run, cells side by side; summary.json, table.md, heat maps and cells/ in --out.
+    Sweep {
+        /// Sweep file, e.g. scenarios/sweeps/track-gains.ron.
+        sweep: PathBuf,
+        /// Output folder (summary.json, table.md, heatmap-SCENARIO.{png,svg}, cells/).
+        #[arg(long)]
+        out: PathBuf,
+        /// Cells run at once (default: one per core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// No line per finished cell.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Emulate the rig's devices on two pseudo-terminals, backed by the simulated arm: prints
     /// `motors /dev/pts/N` and `imu /dev/pts/M`, then answers until interrupted.
     Emulate {
@@ -284,6 +299,35 @@ fn run(cli: Cli) -> Result<()> {
             },
             &*interrupt_flag()?,
         )?,
+        Command::Sweep {
+            sweep,
+            out,
+            jobs,
+            quiet,
+        } => {
+            if jobs == Some(0) {
+                anyhow::bail!("--jobs must be at least 1");
+            }
+            let sweep = softilc::load_sweep(&sweep)?;
+            let mut options = softilc::SweepOptions::new(out.clone());
+            options.quiet = quiet;
+            if let Some(jobs) = jobs {
+                options.jobs = jobs;
+            }
+            let summary = softilc::run_sweep(&sweep, &options)?;
+            if !quiet {
+                let converged = summary.cells.iter().filter(|c| c.converged).count();
+                let stopped = summary.cells.iter().filter(|c| c.error.is_some()).count();
+                eprintln!(
+                    "{}: {} cells ({converged} converged, {stopped} stopped) in {:.1} s on {} jobs; results in {}",
+                    summary.sweep,
+                    summary.cells.len(),
+                    summary.wall_time,
+                    summary.jobs,
+                    out.display()
+                );
+            }
+        }
         Command::Run {
             scenario,
             out,
