@@ -6,6 +6,8 @@
 //!   `scenarios/NAME.ron` with the release build of `softilc run`: on the simulated twin
 //!   (results in `out/NAME/`), through the emulated devices (`out/NAME-emulated/`) or on the
 //!   rig (`out/NAME-rig/`).
+//! - `sweep NAME [--jobs N] [--quiet]`: runs `scenarios/sweeps/NAME.ron` with the release
+//!   build of `softilc sweep` (results in `out/sweep-NAME/`: summary.json, table.md, heat maps).
 //! - `results`: regenerates `docs/results.md` from `out/*/summary.json` (run `experiment all`
 //!   first): one row per scenario and the paper's Sec. V-D claims checked against the numbers.
 
@@ -196,6 +198,76 @@ fn run_one(bin: &Path, name: &str, quiet: bool, pipe: bool, hardware: &[String])
     let status = child.wait().context("waiting for the run")?;
     if !status.success() {
         bail!("softilc run failed ({status})");
+    }
+    Ok(())
+}
+
+/// The shipped sweeps (`scenarios/sweeps/*.ron`), by name.
+fn sweep_names() -> Result<Vec<String>> {
+    let dir = root().join("scenarios/sweeps");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(str::to_owned))
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// The release `softilc`, in `CARGO_TARGET_DIR` if that is set (relative to the workspace).
+fn release_binary() -> PathBuf {
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map_or_else(|| root().join("target"), |t| root().join(t));
+    target.join("release").join("softilc")
+}
+
+/// `cargo xtask sweep NAME [--jobs N] [--quiet]`: `softilc sweep scenarios/sweeps/NAME.ron
+/// --out out/sweep-NAME` with the release build.
+fn sweep() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(2).collect();
+    let mut passed: Vec<String> = Vec::new();
+    let mut positional = Vec::new();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--quiet" => passed.push(a.clone()),
+            "--jobs" => {
+                let Some(n) = it.next() else {
+                    bail!("--jobs needs a value");
+                };
+                passed.extend([a.clone(), n.clone()]);
+            }
+            flag if flag.starts_with("--") => bail!("unknown flag {flag}"),
+            _ => positional.push(a.clone()),
+        }
+    }
+    let known = sweep_names()?;
+    let Some(name) = positional.first() else {
+        bail!(
+            "usage: cargo xtask sweep NAME [--jobs N] [--quiet]; sweeps: {}",
+            known.join(", ")
+        );
+    };
+    if !known.contains(name) {
+        bail!("no sweep {name:?}; sweeps: {}", known.join(", "));
+    }
+    cargo(&["build", "--release", "--quiet", "-p", "softilc"])?;
+    let bin = release_binary();
+    let status = Command::new(&bin)
+        .args([
+            "sweep",
+            &format!("scenarios/sweeps/{name}.ron"),
+            "--out",
+            &format!("out/sweep-{name}"),
+        ])
+        .args(&passed)
+        .current_dir(root())
+        .status()
+        .with_context(|| format!("running {}", bin.display()))?;
+    if !status.success() {
+        bail!("softilc sweep failed ({status})");
     }
     Ok(())
 }
@@ -489,6 +561,7 @@ fn main() -> Result<()> {
         "robots" => robots(),
         "experiment" => experiment(),
         "results" => results(),
-        other => bail!("unknown task {other:?}; tasks: ci, robots, experiment, results"),
+        "sweep" => sweep(),
+        other => bail!("unknown task {other:?}; tasks: ci, robots, experiment, sweep, results"),
     }
 }
