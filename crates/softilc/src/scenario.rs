@@ -476,27 +476,35 @@ pub enum ScenarioError {
 /// Reads and checks a scenario file.
 pub fn load_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
     let spec: ScenarioSpec = read_ron(path)?;
-    let load = |file: &str| {
-        let robot_path = path.parent().unwrap_or(Path::new(".")).join(file);
-        load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
+    Scenario::from_spec(spec, path)
+}
+
+impl Scenario {
+    /// A scenario from its (possibly edited) spec, as if read from `path`: loads the robots
+    /// relative to `path` and makes the checks of [`load_scenario`].
+    pub fn from_spec(spec: ScenarioSpec, path: &Path) -> Result<Scenario, ScenarioError> {
+        let load = |file: &str| {
+            let robot_path = path.parent().unwrap_or(Path::new(".")).join(file);
+            load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
+                path: path.to_owned(),
+                robot: file.to_owned(),
+                source,
+            })
+        };
+        let robot = load(&spec.robot)?;
+        let plant_robot = spec.plant.robot.as_deref().map(load).transpose()?;
+        let scenario = Scenario {
+            spec,
+            robot,
+            plant_robot,
             path: path.to_owned(),
-            robot: file.to_owned(),
-            source,
-        })
-    };
-    let robot = load(&spec.robot)?;
-    let plant_robot = spec.plant.robot.as_deref().map(load).transpose()?;
-    let scenario = Scenario {
-        spec,
-        robot,
-        plant_robot,
-        path: path.to_owned(),
-    };
-    scenario.check().map_err(|message| ScenarioError::Invalid {
-        path: path.to_owned(),
-        message,
-    })?;
-    Ok(scenario)
+        };
+        scenario.check().map_err(|message| ScenarioError::Invalid {
+            path: path.to_owned(),
+            message,
+        })?;
+        Ok(scenario)
+    }
 }
 
 /// `line N: ` of the first line of `path` holding `key:` after one holding `within:` (for
