@@ -381,6 +381,29 @@ fn apply_law(spec: &mut ScenarioSpec, name: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// The cells' indices, the expected longest first, so that no long cell starts last and leaves
+/// the other cores idle (results do not depend on the order). The estimate is the trial time
+/// times the iteration budget, ×3 with noise: measured, noisy learned inputs make the integrator
+/// take 3–7× more steps (`robustness.ron`'s noise cells against its nominal ones).
+fn longest_first(cells: &[SweepCell]) -> Vec<usize> {
+    let cost = |c: &SweepCell| {
+        let spec = &c.scenario_run.spec;
+        let noisy = spec.plant.actuator_noise > 0.0
+            || (0..c
+                .scenario_run
+                .robot
+                .output
+                .dim(c.scenario_run.robot.model.chain()))
+                .any(|i| spec.plant.measurement_noise.component(i) > 0.0);
+        c.scenario_run.trajectory().duration()
+            * spec.stop.max_iterations as f64
+            * if noisy { 3.0 } else { 1.0 }
+    };
+    let mut order: Vec<usize> = (0..cells.len()).collect();
+    order.sort_by(|&a, &b| cost(&cells[b]).total_cmp(&cost(&cells[a])));
+    order
+}
+
 /// One run of a sweep: a scenario with a set of overrides.
 #[derive(Debug, Clone)]
 pub struct SweepCell {
@@ -885,14 +908,15 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepSummary> 
         }
     };
     let total = sweep.cells.len();
+    let order = longest_first(&sweep.cells);
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| {
                 while !stop.load(Ordering::SeqCst) {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(cell) = sweep.cells.get(i) else {
+                    let Some(&i) = order.get(next.fetch_add(1, Ordering::SeqCst)) else {
                         break;
                     };
+                    let cell = &sweep.cells[i];
                     let began = Instant::now();
                     let run_options = RunOptions::simulated(out.join(cell.folder()), true);
                     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
