@@ -611,6 +611,7 @@ fn robustness_section() -> Result<String> {
     out.push_str(&format!("| scenario | {} |\n", cases.join(" | ")));
     out.push_str(&format!("|---|{}\n", "---|".repeat(cases.len())));
     let mut survived = vec![0usize; cases.len()];
+    let mut applicable = vec![0usize; cases.len()];
     for scenario in &scenarios {
         let row: Vec<String> = cases
             .iter()
@@ -622,7 +623,8 @@ fn robustness_section() -> Result<String> {
                 if cell.is_some_and(|c| c["converged"] == true) {
                     survived[i] += 1;
                 }
-                cell.map_or("—".to_owned(), cell_entry)
+                applicable[i] += usize::from(cell.is_some());
+                cell.map_or("n/a".to_owned(), cell_entry)
             })
             .collect();
         out.push_str(&format!("| {scenario} | {} |\n", row.join(" | ")));
@@ -631,7 +633,8 @@ fn robustness_section() -> Result<String> {
         "| **converged** | {} |\n",
         survived
             .iter()
-            .map(|n| format!("{n} of {}", scenarios.len()))
+            .zip(&applicable)
+            .map(|(n, of)| format!("{n} of {of}"))
             .collect::<Vec<_>>()
             .join(" | ")
     ));

@@ -195,8 +195,9 @@ impl LearningModel {
     }
 
     /// The inverse damping a law on this model gets unless told otherwise:
-    /// [`DEFAULT_INVERSE_DAMPING`] where a segment has a `φ` coordinate (singular direction near
-    /// straight), 0 (the plain inverse) for ΔPCC and directly actuated coordinates.
+    /// [`DEFAULT_INVERSE_DAMPING`] where any segment has a `φ` coordinate (Pcc, Poly: singular
+    /// direction near straight), whatever the actuation; 0 (the plain inverse) on models
+    /// without one (ΔPCC only).
     pub fn default_inverse_damping(&self) -> f64 {
         let has_phi = self.model.chain().segments().iter().any(|s| {
             matches!(
@@ -211,12 +212,16 @@ impl LearningModel {
         }
     }
 
-    /// `q` with every PCC bend at least [`MODEL_MIN_BEND`] in magnitude (sign kept, 0 → +).
+    /// `q` with every PCC bend (Pcc, Poly of order 0) at least [`MODEL_MIN_BEND`] in magnitude
+    /// (sign kept, 0 → +).
     fn away_from_singularity(&self, q: &[f64]) -> Vec<f64> {
         let chain = self.model.chain();
         let mut out = q.to_vec();
         for (i, segment) in chain.segments().iter().enumerate() {
-            if segment.parametrization() == kinematics::Parametrization::Pcc {
+            if matches!(
+                segment.parametrization(),
+                kinematics::Parametrization::Pcc | kinematics::Parametrization::Poly { order: 0 }
+            ) {
                 let theta = &mut out[chain.coordinates(i).start + 1];
                 if theta.abs() < MODEL_MIN_BEND {
                     *theta = MODEL_MIN_BEND.copysign(if *theta == 0.0 { 1.0 } else { *theta });

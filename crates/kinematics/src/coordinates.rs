@@ -3,8 +3,9 @@
 //!
 //! Per segment: the same parametrisation maps by identity (ΔPCC's `[Δx, Δy]` rescaled when
 //! `d_Δ` differs); `Pcc → DeltaPcc` is `Δx = θ d_Δ cos φ`, `Δy = θ d_Δ sin φ`, smooth
-//! everywhere; `DeltaPcc → Pcc` is `θ = |(Δx, Δy)| / d_Δ`, `φ = atan2(Δy, Δx)`, defined except
-//! at the straight pose, where `φ` keeps the value it is given to stay near. `Poly` maps only to
+//! everywhere; `DeltaPcc → Pcc` is `θ = ±|(Δx, Δy)| / d_Δ`, `φ = atan2(Δy, Δx)` (+ π for the
+//! negative bend, + whole turns), the branch nearest a given configuration, defined except at
+//! the straight pose, where `φ` keeps the value it is given to stay near. `Poly` maps only to
 //! a `Poly` of the same order (its `θ_k` have no counterpart in the other forms).
 
 use crate::chain::Chain;
@@ -158,10 +159,23 @@ impl CoordinateMap {
                         out[b] = T::from(phi_near);
                         out[b + 1] = T::from(0.0);
                     } else {
+                        // (φ, θ) and (φ + π, −θ) are the same pose: take the branch, and the
+                        // turn of φ, nearest `near` in |Δφ| + |Δθ| (φ stays continuous when
+                        // the arm bends through straight in one plane; θ changes sign).
+                        let theta_near = near.get(b + 1).copied().unwrap_or(0.0);
                         let raw = dy.atan2(dx);
-                        let turns = ((phi_near - raw.re()) / (2.0 * PI)).round();
-                        out[b] = raw + T::from(turns * 2.0 * PI);
-                        out[b + 1] = r2.sqrt() / T::from(d_delta);
+                        let bend = r2.re().sqrt() / d_delta;
+                        let branch = |offset: f64, sign: f64| {
+                            let base = raw.re() + offset;
+                            let turns = ((phi_near - base) / (2.0 * PI)).round();
+                            let phi = base + turns * 2.0 * PI;
+                            let cost = (phi - phi_near).abs() + (sign * bend - theta_near).abs();
+                            (cost, offset + turns * 2.0 * PI, sign)
+                        };
+                        let (plus, minus) = (branch(0.0, 1.0), branch(PI, -1.0));
+                        let (_, shift, sign) = if minus.0 < plus.0 { minus } else { plus };
+                        out[b] = raw + T::from(shift);
+                        out[b + 1] = r2.sqrt() * T::from(sign / d_delta);
                     }
                     out[b + 2] = q[a + 2];
                 }
@@ -267,6 +281,40 @@ mod tests {
         let straight = map.apply(&[0.0; 6], &[0.7, 0.2, 0.0, -0.3, 0.1, 0.0]);
         assert_eq!(&straight[..2], &[0.7, 0.0]);
         assert_eq!(&straight[3..5], &[-0.3, 0.0]);
+    }
+
+    #[test]
+    fn negative_bends_and_straight_passages_keep_phi_continuous() {
+        let map =
+            CoordinateMap::new(&chain(DELTA), &chain(Parametrization::Pcc)).expect("mappable");
+        // A PCC start with θ < 0 is read back as itself, not as (φ + π, −θ).
+        let pcc =
+            CoordinateMap::new(&chain(Parametrization::Pcc), &chain(DELTA)).expect("mappable");
+        let start = [0.5, -0.05, 0.0, 0.0, 0.0, 0.0];
+        let back = map.apply(&pcc.apply(&start, &[]), &start);
+        assert!(
+            (back[0] - 0.5).abs() < 1e-12 && (back[1] + 0.05).abs() < 1e-12,
+            "{back:?}"
+        );
+        // Bending through straight in the plane φ = 0.3: θ changes sign, φ stays.
+        let mut near = vec![0.3, 0.02, 0.0, 0.0, 0.0, 0.0];
+        for step in 1..=8 {
+            let theta = 0.02 - 0.005 * step as f64;
+            let q = [
+                theta * 0.3f64.cos(),
+                theta * 0.3f64.sin(),
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ];
+            let mapped = map.apply(&q, &near);
+            if theta.abs() > 1e-12 {
+                assert!((mapped[0] - 0.3).abs() < 1e-12, "step {step}: {mapped:?}");
+                assert!((mapped[1] - theta).abs() < 1e-12, "step {step}: {mapped:?}");
+            }
+            near = mapped;
+        }
     }
 
     #[test]

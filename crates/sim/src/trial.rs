@@ -158,6 +158,9 @@ struct Rhs<'a> {
     error: RefCell<Option<DynamicsError>>,
     rhs_count: Cell<usize>,
     jac_count: Cell<usize>,
+    /// The last recorded configuration in model coordinates: the branch feedback's angles stay
+    /// near (the recorder's, so that feedback and record see the same `y`).
+    near: RefCell<Vec<f64>>,
 }
 
 impl Rhs<'_> {
@@ -190,12 +193,7 @@ impl Rhs<'_> {
                 .zip(qdot)
                 .map(|(&x, &d)| num_dual::Dual::new(x, d))
                 .collect();
-            let start = self
-                .twin
-                .view
-                .as_ref()
-                .map_or(&[][..], |v| v.start.as_slice());
-            let y = self.twin.observe(&seeded, start);
+            let y = self.twin.observe(&seeded, &self.near.borrow());
             for i in 0..p.min(y.len()) {
                 let e = T::from(yd[i]) - y[i].re;
                 let edot = T::from(ydd[i]) - y[i].eps;
@@ -331,6 +329,7 @@ impl Twin {
             error: RefCell::new(None),
             rhs_count: Cell::new(0),
             jac_count: Cell::new(0),
+            near: RefCell::new(self.view.as_ref().map_or(Vec::new(), |v| v.start.clone())),
         };
         let mut x0 = vec![0.0; 2 * n];
         for (i, q) in self.initial_q.iter().enumerate() {
@@ -486,6 +485,9 @@ impl<'a, 'r> Recorder<'a, 'r> {
             mapped.len(),
             mapped.iter().map(|d| d.eps),
         ));
+        if self.twin.view.is_some() {
+            *self.rhs.near.borrow_mut() = mapped.iter().map(|d| d.re).collect();
+        }
         r.plant_q.push(DVector::from_column_slice(q));
         r.plant_qdot.push(DVector::from_column_slice(qdot));
         r.y.push(y);

@@ -525,7 +525,7 @@ fn line_of(path: &Path, within: &str, key: &str) -> String {
 }
 
 /// `robot` with the scenario's multiplicative plant errors applied (exact for factors of 1).
-fn scaled(robot: &RobotSpec, scale: &ScaleSpec) -> RobotSpec {
+fn scaled(robot: &RobotSpec, scale: &ScaleSpec) -> Result<RobotSpec, String> {
     let mut out = robot.clone();
     for s in &mut out.segments {
         s.kappa *= scale.kappa.0;
@@ -545,9 +545,15 @@ fn scaled(robot: &RobotSpec, scale: &ScaleSpec) -> RobotSpec {
         Some(ActuationSpec::TipTendons(t) | ActuationSpec::RoutedTendons(t)) => {
             t.radius *= scale.tendon_radius.0;
         }
+        Some(ActuationSpec::Direct { .. }) | None if scale.tendon_radius.0 != 1.0 => {
+            return Err(format!(
+                "tendon_radius is {} but robot {:?} has no tendons",
+                scale.tendon_radius.0, robot.name
+            ));
+        }
         Some(ActuationSpec::Direct { .. }) | None => {}
     }
-    out
+    Ok(out)
 }
 
 fn law_of(
@@ -819,7 +825,7 @@ impl Scenario {
             return Ok(base.clone());
         };
         scaled(&base.spec, scale)
-            .build()
+            .and_then(|spec| spec.build())
             .map_err(|e| format!("{}plant.scale: {e}", line_of(&self.path, "plant", "scale")))
     }
 

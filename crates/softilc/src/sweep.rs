@@ -60,6 +60,10 @@ pub struct CaseSpec {
     /// Field → value; `{}` runs the scenario as it is.
     #[serde(default)]
     pub set: Overrides,
+    /// The scenarios (by name) the case applies to; default: all. The others show `n/a`
+    /// (e.g. a tendon radius on a directly actuated robot).
+    #[serde(default)]
+    pub only: Option<Vec<String>>,
 }
 
 /// What a sweep's table leads with and its heat map shows.
@@ -555,9 +559,32 @@ pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
         }
         scenarios.push((file.clone(), scenario));
     }
+    let applies = |index: &[usize], scenario: &str| match (&spec.cases, index) {
+        (Some(cases), [k]) => cases[*k]
+            .only
+            .as_ref()
+            .is_none_or(|names| names.iter().any(|n| n == scenario)),
+        _ => true,
+    };
+    for case in spec.cases.iter().flatten() {
+        if let Some(name) = case
+            .only
+            .iter()
+            .flatten()
+            .find(|n| !scenarios.iter().any(|(_, s)| &s.spec.name == *n))
+        {
+            return Err(invalid(format!(
+                "case {:?}: only names {name:?}, which is none of the sweep's scenarios",
+                case.name
+            )));
+        }
+    }
     let mut cells = Vec::new();
     for (_, scenario) in &scenarios {
         for (name, overrides, index) in &combinations {
+            if !applies(index, &scenario.spec.name) {
+                continue;
+            }
             let cell_error = |message: String| SweepError::Cell {
                 path: path.to_owned(),
                 scenario: scenario.spec.name.clone(),
@@ -1054,8 +1081,7 @@ fn table_md(sweep: &Sweep, summary: &SweepSummary) -> String {
             .cells
             .iter()
             .position(|c| c.scenario == scenario && c.index == index)
-            .map(|i| cell_text(&summary.cells[i]))
-            .unwrap_or_default()
+            .map_or_else(|| "n/a".to_owned(), |i| cell_text(&summary.cells[i]))
     };
     let row = |cells: Vec<String>| format!("| {} |\n", cells.join(" | "));
     let rule = |n: usize| format!("|{}\n", "---|".repeat(n));

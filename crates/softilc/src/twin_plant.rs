@@ -32,15 +32,11 @@ impl Plant for TwinPlant {
             .twin
             .run_trial(iteration, feedforward, fb.as_ref())
             .map_err(|e| PlantError(e.to_string()))?;
-        let gains = if self.report_true_gain {
-            Some(self.twin.input_gains(&r).map_err(|e| {
-                PlantError(format!(
-                    "iteration {iteration}: the plant's input gain: {e}"
-                ))
-            })?)
-        } else {
-            None
-        };
+        // A diagnostic only: not for PD trials (no update follows), and where it cannot be
+        // evaluated (a PCC plant at its singularity) the trial is still a good trial.
+        let gains = (self.report_true_gain && feedback.is_none())
+            .then(|| self.twin.input_gains(&r).ok())
+            .flatten();
         Ok(TrialData {
             true_input_gain: gains,
             saturated_samples: r.saturated.iter().filter(|&&s| s).count(),

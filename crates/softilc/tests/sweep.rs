@@ -626,3 +626,59 @@ fn softilc_sweep_runs_a_sweep_and_reports_bad_files() {
         "nothing runs before every cell is checked"
     );
 }
+
+#[test]
+fn a_case_applies_only_to_the_scenarios_it_names_and_the_others_read_not_applicable() {
+    let dir = temp_dir("only");
+    let text = format!(
+        r#"Sweep(
+    name: "only",
+    scenarios: [{}, {}],
+    set: {{"stop.max_iterations": 1}},
+    cases: [
+        (name: "nominal", set: {{}}),
+        (name: "radius", set: {{"plant.scale.tendon_radius": 0.9}}, only: ["track"]),
+    ],
+)"#,
+        scenario("track"),
+        scenario("sim-2pcc")
+    );
+    let sweep = load_sweep(&write(&dir, "only", &text)).unwrap_or_else(|e| panic!("{e}"));
+    let names: Vec<(String, String)> = sweep
+        .cells
+        .iter()
+        .map(|c| (c.scenario.clone(), c.name.clone()))
+        .collect();
+    assert_eq!(names.len(), 3, "{names:?}");
+    assert!(!names.contains(&("sim-2pcc".into(), "radius".into())));
+    let out = dir.join("out");
+    run_sweep(&sweep, &options(out.clone(), 2)).unwrap_or_else(|e| panic!("{e:#}"));
+    let table = std::fs::read_to_string(out.join("table.md")).expect("table");
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("| sim-2pcc"))
+        .expect("2PCC row");
+    assert!(row.trim_end().ends_with("| n/a |"), "{row}");
+    // Without `only`, the radius of a robot without tendons is an error naming the field.
+    let err = load_sweep(&write(
+        &dir,
+        "everywhere",
+        &text.replace(r#", only: ["track"]"#, ""),
+    ))
+    .map(|_| ())
+    .expect_err("2PCC has no tendons")
+    .to_string();
+    assert!(
+        err.contains("tendon_radius") && err.contains("no tendons"),
+        "{err}"
+    );
+    let err = load_sweep(&write(
+        &dir,
+        "unknown",
+        &text.replace(r#"["track"]"#, r#"["trak"]"#),
+    ))
+    .map(|_| ())
+    .expect_err("no such scenario")
+    .to_string();
+    assert!(err.contains("trak"), "{err}");
+}
