@@ -183,6 +183,25 @@ fn write_trace(
 }
 
 /// `plant_is_model`: the trials ran on the learning model itself, so σ̄ on the plant is σ̄.
+/// Removes the `iteration-NN.csv` of an earlier run into the same folder, so that a shorter run
+/// never leaves a longer one's last trials beside its own (other files are left alone).
+fn remove_old_traces(dir: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let ours = name
+            .strip_prefix("iteration-")
+            .and_then(|n| n.strip_suffix(".csv"))
+            .is_some_and(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()));
+        if ours {
+            std::fs::remove_file(entry.path())
+                .with_context(|| format!("removing {}", entry.path().display()))?;
+        }
+    }
+    Ok(())
+}
+
 fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummary {
     let ErrorMetrics {
         rms,
@@ -508,6 +527,7 @@ impl RunContext<'_> {
         let trace_dir = self.out.join("traces").join(&name);
         std::fs::create_dir_all(&trace_dir)
             .with_context(|| format!("creating {}", trace_dir.display()))?;
+        remove_old_traces(&trace_dir)?;
         let u0 = match initial_guess(guess, self.model, self.reference) {
             Ok(u) => u,
             Err(e) => {

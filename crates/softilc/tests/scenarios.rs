@@ -137,6 +137,23 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
 }
 
 #[test]
+fn a_shorter_run_into_the_same_folder_leaves_no_older_traces() {
+    let dir = temp_dir("rerun");
+    let out = dir.join("out");
+    assert!(run_quietly(&short_track(&dir, 3), &out).success());
+    assert!(out.join("traces/ilc/iteration-02.csv").exists());
+    std::fs::write(out.join("traces/ilc/notes.txt"), "mine").expect("a user's file");
+    assert!(run_quietly(&short_track(&dir, 1), &out).success());
+    assert!(out.join("traces/ilc/iteration-00.csv").exists());
+    assert!(!out.join("traces/ilc/iteration-01.csv").exists());
+    assert!(!out.join("traces/ilc/iteration-02.csv").exists());
+    assert!(
+        out.join("traces/ilc/notes.txt").exists(),
+        "other files are left alone"
+    );
+}
+
+#[test]
 fn a_failing_run_keeps_what_it_recorded_and_says_why() {
     // Regulation on a PCC *plant* (a simulated arm that really is singular at straight), with
     // the plain inverse, reaches the Pcc singularity in a later iteration.
