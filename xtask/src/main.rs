@@ -60,7 +60,12 @@ fn robots() -> Result<()> {
 
 /// The shipped scenarios, by name.
 fn scenario_names() -> Result<Vec<String>> {
-    let dir = root().join("scenarios");
+    ron_stems("scenarios")
+}
+
+/// The names (file stems) of the `.ron` files in `folder` (relative to the repository), sorted.
+fn ron_stems(folder: &str) -> Result<Vec<String>> {
+    let dir = root().join(folder);
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -204,15 +209,7 @@ fn run_one(bin: &Path, name: &str, quiet: bool, pipe: bool, hardware: &[String])
 
 /// The shipped sweeps (`scenarios/sweeps/*.ron`), by name.
 fn sweep_names() -> Result<Vec<String>> {
-    let dir = root().join("scenarios/sweeps");
-    let mut names: Vec<String> = std::fs::read_dir(&dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-        .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(str::to_owned))
-        .collect();
-    names.sort();
-    Ok(names)
+    ron_stems("scenarios/sweeps")
 }
 
 /// The release `softilc`, in `CARGO_TARGET_DIR` if that is set (relative to the workspace).

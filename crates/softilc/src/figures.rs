@@ -872,6 +872,40 @@ fn positive(v: f64) -> bool {
 
 const LEGEND_WIDTH: u32 = 190;
 
+/// Iterations across, a log axis up.
+type IterationChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<Axis, LogAxis>>;
+
+/// A chart of iterations `j = 0 … n−1` across and a log axis around the positive `values` up,
+/// with its mesh drawn; returns it and its x axis.
+fn iteration_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    n: usize,
+    values: impl Iterator<Item = f64>,
+    y_desc: &str,
+) -> DrawResult<(IterationChart<'a, DB>, Axis), DB> {
+    let y = LogAxis::new(extent(values.filter(|v| positive(*v))));
+    let last = n.saturating_sub(1).max(1) as f64;
+    let x = Axis::new((-0.03 * last, 1.03 * last), 10.0, 1.0);
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(12)
+        .margin_right(8)
+        .margin_top(6)
+        .margin_bottom(8)
+        .x_label_area_size(56)
+        .y_label_area_size(86)
+        .build_cartesian_2d(x.clone(), y)?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration j")
+        .y_desc(y_desc)
+        .label_style(font(17.0))
+        .axis_desc_style(font(20.0))
+        .bold_line_style(BLACK.mix(0.12))
+        .light_line_style(BLACK.mix(0.05))
+        .draw()?;
+    Ok((chart, x))
+}
+
 impl RmsFigure<'_> {
     /// Whether any σ̄ says more than "1" (the laws without an acceleration term have σ̄ ≡ 1).
     fn has_sigma_panel(&self) -> bool {
@@ -897,26 +931,7 @@ impl RmsFigure<'_> {
             .iter()
             .flat_map(|s| s.sigma.iter().chain(s.sigma_true_plant).flatten().copied())
             .chain(std::iter::once(1.0));
-        let y = LogAxis::new(extent(values.filter(|v| positive(*v))));
-        let last = n.saturating_sub(1).max(1) as f64;
-        let x = Axis::new((-0.03 * last, 1.03 * last), 10.0, 1.0);
-        let mut chart = ChartBuilder::on(&area)
-            .margin_left(12)
-            .margin_right(8)
-            .margin_top(6)
-            .margin_bottom(8)
-            .x_label_area_size(56)
-            .y_label_area_size(86)
-            .build_cartesian_2d(x.clone(), y.clone())?;
-        chart
-            .configure_mesh()
-            .x_desc("iteration j")
-            .y_desc("σ̄ (eq. 27)")
-            .label_style(font(17.0))
-            .axis_desc_style(font(20.0))
-            .bold_line_style(BLACK.mix(0.12))
-            .light_line_style(BLACK.mix(0.05))
-            .draw()?;
+        let (mut chart, x) = iteration_chart(&area, n, values, "σ̄ (eq. 27)")?;
         chart.draw_series(DashedLineSeries::new(
             vec![(x.lo, 0.0), (x.hi, 0.0)],
             3,
@@ -982,27 +997,7 @@ impl Figure for RmsFigure<'_> {
             .flat_map(|s| s.rms.iter().copied())
             .chain(pd)
             .chain(tol);
-        let y = LogAxis::new(extent(values.filter(|v| positive(*v))));
-        let last = n.saturating_sub(1).max(1) as f64;
-        let x = Axis::new((-0.03 * last, 1.03 * last), 10.0, 1.0);
-
-        let mut chart = ChartBuilder::on(&area)
-            .margin_left(12)
-            .margin_right(8)
-            .margin_top(6)
-            .margin_bottom(8)
-            .x_label_area_size(56)
-            .y_label_area_size(86)
-            .build_cartesian_2d(x.clone(), y.clone())?;
-        chart
-            .configure_mesh()
-            .x_desc("iteration j")
-            .y_desc("RMS tracking error")
-            .label_style(font(17.0))
-            .axis_desc_style(font(20.0))
-            .bold_line_style(BLACK.mix(0.12))
-            .light_line_style(BLACK.mix(0.05))
-            .draw()?;
+        let (mut chart, x) = iteration_chart(&area, n, values, "RMS tracking error")?;
 
         let r = if n <= 30 {
             4

@@ -136,13 +136,28 @@ impl RunOptions {
     }
 }
 
-/// Writes `value` as pretty JSON to `path` through a temporary file, so a reader never sees
-/// a half-written summary.
-fn write_json_atomically(path: &Path, value: &impl Serialize) -> Result<()> {
-    let bytes = serde_json::to_vec_pretty(value).context("serialising the summary")?;
-    let tmp = path.with_extension("json.tmp");
+/// Writes `bytes` to `path` through `PATH.tmp`, so a reader never sees a half-written file.
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
     std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("replacing {}", path.display()))
+}
+
+/// Writes `value` as pretty JSON to `path` atomically (a reader never sees half a summary).
+pub(crate) fn write_json_atomically(path: &Path, value: &impl Serialize) -> Result<()> {
+    let bytes = serde_json::to_vec_pretty(value).context("serialising the summary")?;
+    write_atomically(path, &bytes)
+}
+
+/// The message of a caught panic (`panic!` with a `String` or a `&str`; empty otherwise).
+pub(crate) fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+        .unwrap_or_default()
 }
 
 fn write_trace(
@@ -824,12 +839,8 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
             jobs.into_iter()
                 .map(|(index, name, job)| {
                     job.join().unwrap_or_else(|panic| {
-                        let what = panic
-                            .downcast_ref::<String>()
-                            .cloned()
-                            .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
-                            .unwrap_or_default();
-                        let message = format!("the {name} run panicked: {what}");
+                        let message =
+                            format!("the {name} run panicked: {}", panic_message(&*panic));
                         let mut state = context.lock();
                         match index {
                             Some(i) => state.summary.runs[i].error = Some(message.clone()),

@@ -4,7 +4,9 @@
 
 use crate::figures::{HeatCell, HeatMap, heatmap_figure};
 use crate::robot_file::{RobotFileError, read_ron};
-use crate::run::{RunOptions, Summary, run_scenario};
+use crate::run::{
+    RunOptions, Summary, panic_message, run_scenario, write_atomically, write_json_atomically,
+};
 use crate::scenario::{Factor, GainValue, ScaleSpec, Scenario, ScenarioError, ScenarioSpec};
 use anyhow::{Context, Result};
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
@@ -593,11 +595,9 @@ pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
                 message,
             };
             let spec = cell_spec(&scenario.spec, &spec.set, overrides).map_err(&cell_error)?;
+            // `from_spec` checks the scenario, its twin included.
             let built =
                 Scenario::from_spec(spec, &scenario.path).map_err(|e| cell_error(e.to_string()))?;
-            built
-                .twin()
-                .map_err(|e| cell_error(format!("building the twin: {e}")))?;
             cells.push(SweepCell {
                 scenario: scenario.spec.name.clone(),
                 name: name.clone(),
@@ -842,17 +842,8 @@ fn is_io(e: &anyhow::Error) -> bool {
     e.chain().any(|c| c.is::<std::io::Error>())
 }
 
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("replacing {}", path.display()))
-}
-
 fn save(out: &Path, summary: &SweepSummary) -> Result<()> {
-    let bytes = serde_json::to_vec_pretty(summary).context("serialising the sweep summary")?;
-    write_atomically(&out.join("summary.json"), &bytes)
+    write_json_atomically(&out.join("summary.json"), summary)
 }
 
 /// Runs every cell of `sweep` (`options.jobs` at a time, each a normal quiet run of its
@@ -962,12 +953,8 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepSummary> 
                             }
                         }
                         Err(panic) => {
-                            let what = panic
-                                .downcast_ref::<String>()
-                                .cloned()
-                                .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
-                                .unwrap_or_default();
-                            entry.error = Some(format!("the run panicked: {what}"));
+                            entry.error =
+                                Some(format!("the run panicked: {}", panic_message(&*panic)));
                         }
                     }
                     let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
