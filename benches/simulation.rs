@@ -52,6 +52,68 @@ fn simulation_benches(c: &mut Criterion) {
         b.iter(|| twin.run_trial(0, black_box(&zero), None).map(|r| r.q.len()))
     });
 
+    // Issue 9's speed target: one norm-optimal update for the 10 s Poly trial (1001 samples:
+    // linearisation along the trial + Riccati sweep + forward pass) against simulating it.
+    let poly = scenario("sim-poly");
+    let poly_twin = poly.twin().expect("twin");
+    let poly_reference = poly.sampled_reference(&poly_twin);
+    let poly_model = poly.learning_model();
+    let poly_input =
+        ilc::initial_guess(ilc::InitialGuess::ModelBased, &poly_model, &poly_reference)
+            .expect("eq. 25");
+    let mut group = c.benchmark_group("norm_optimal");
+    group.sample_size(10);
+    group.bench_function("trial/poly", |b| {
+        b.iter(|| {
+            poly_twin
+                .run_trial(0, black_box(&poly_input), None)
+                .map(|r| r.q.len())
+        })
+    });
+    let record = poly_twin.run_trial(0, &poly_input, None).expect("trial");
+    let trial = ilc::TrialData {
+        time: record.time.clone(),
+        q: record.q.clone(),
+        qdot: record.qdot.clone(),
+        y: record.y.clone(),
+        ydot: record.ydot.clone(),
+        input: record.v.clone(),
+        saturated_samples: 0,
+        true_input_gain: None,
+    };
+    let norm_optimal = poly
+        .controllers()
+        .into_iter()
+        .find(|c| c.name == "norm-optimal")
+        .expect("sim-poly's norm-optimal variant")
+        .law;
+    group.bench_function("update/poly", |b| {
+        b.iter(|| {
+            norm_optimal
+                .update(
+                    &poly_model,
+                    &poly_reference,
+                    black_box(&poly_input),
+                    &trial,
+                    1.0,
+                )
+                .map(|u| u.input.len())
+        })
+    });
+    group.bench_function("linearise/poly", |b| {
+        b.iter(|| {
+            poly_model
+                .linearise(
+                    &poly_reference.time,
+                    &trial,
+                    black_box(&poly_input),
+                    ilc::InputHold::Linear,
+                )
+                .map(|l| l.samples())
+        })
+    });
+    group.finish();
+
     let mut group = c.benchmark_group("learning_run");
     group.sample_size(10);
     let dir = std::env::temp_dir().join("softilc-bench-run");

@@ -7,6 +7,7 @@
 
 use crate::plant::TrialData;
 use crate::reference::Reference;
+use crate::trial_domain::InputHold;
 use dynamics::{Data, DynamicsError, Model, forward_dynamics};
 use kinematics::OutputMap;
 use nalgebra::{DMatrix, DVector};
@@ -22,10 +23,16 @@ pub struct LearningModel {
     pub input_gain: DMatrix<f64>,
     /// `u` at `v = 0` (m): the pre-tension.
     pub input_offset: DVector<f64>,
+    /// Bounds `(min, max)` on every actuator input `u` (tendon tensions, N); `None` for
+    /// direct actuation. The trial-domain laws linearise through this clamp.
+    pub tension_limits: Option<(f64, f64)>,
+    /// How the plant applies `u` between samples (the trial-domain laws discretise for it).
+    pub input_hold: InputHold,
 }
 
-/// The learning gain `Υ` (p × p).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The learning gain: a pointwise `Υ` (p × p) in the law of model-spec §6, or a law on the
+/// whole trial (`NormOptimal`, `Gradient`: the model linearised along the recorded trial).
+#[derive(Debug, Clone, PartialEq)]
 pub enum LearningGain {
     /// Eq. (34): `Υ = ζ (∂h A / b_M)⁺`, `b_M` given or `λ_max(M)` on the desired trajectory.
     Paper {
@@ -41,6 +48,63 @@ pub enum LearningGain {
     },
     /// `Υ = I` (the authors' hardware code).
     Identity,
+    /// Norm-optimal ILC: `u_{j+1} = u_j + argmin ‖e_{j+1}‖²_Q + ‖u_{j+1} − u_j‖²_R` on the
+    /// linearisation along trial j (`K_P`, `K_V`, `w` unused).
+    NormOptimal {
+        /// `Q = diag(q)`, one weight per output component (> 0).
+        output_weights: DVector<f64>,
+        /// `R = diag(r)`, one weight per controller input (> 0).
+        input_weights: DVector<f64>,
+    },
+    /// Gradient ILC: `u_{j+1} = u_j + β Gᵀ Q e_j`, `β = step / λ_max(GᵀQG)`.
+    Gradient {
+        /// Step relative to the largest monotone one's half (`0 < step < 2`).
+        step: f64,
+        /// `Q = diag(q)`, one weight per output component (> 0).
+        output_weights: DVector<f64>,
+    },
+}
+
+impl LearningGain {
+    /// `Q`'s diagonal of the trial-domain laws.
+    pub fn output_weights(&self) -> Option<&DVector<f64>> {
+        match self {
+            LearningGain::NormOptimal { output_weights, .. }
+            | LearningGain::Gradient { output_weights, .. } => Some(output_weights),
+            _ => None,
+        }
+    }
+
+    /// The same law `caution` times more careful: `R × caution` (NormOptimal), `step / caution`
+    /// (Gradient); the pointwise gains are returned unchanged.
+    pub fn cautious(&self, caution: f64) -> LearningGain {
+        match self {
+            LearningGain::NormOptimal {
+                output_weights,
+                input_weights,
+            } => LearningGain::NormOptimal {
+                output_weights: output_weights.clone(),
+                input_weights: input_weights * caution,
+            },
+            LearningGain::Gradient {
+                step,
+                output_weights,
+            } => LearningGain::Gradient {
+                step: step / caution,
+                output_weights: output_weights.clone(),
+            },
+            other => other.clone(),
+        }
+    }
+
+    /// Whether the law works on the whole trial (its `σ̄` is the linear model's predicted
+    /// trial-to-trial factor, not eq. 27's).
+    pub fn is_trial_domain(&self) -> bool {
+        matches!(
+            self,
+            LearningGain::NormOptimal { .. } | LearningGain::Gradient { .. }
+        )
+    }
 }
 
 /// Where the `K_P e + K_V ė` terms enter.
@@ -212,20 +276,25 @@ impl LearningModel {
         }
     }
 
-    /// `q` with every PCC bend (Pcc, Poly of order 0) at least [`MODEL_MIN_BEND`] in magnitude
-    /// (sign kept, 0 → +).
-    fn away_from_singularity(&self, q: &[f64]) -> Vec<f64> {
+    /// `q` with every straight Pcc or Poly segment (all curvature coefficients below
+    /// [`MODEL_MIN_BEND`]) bent by `θ_0 = ±MODEL_MIN_BEND` (sign kept, 0 → +).
+    pub(crate) fn away_from_singularity(&self, q: &[f64]) -> Vec<f64> {
         let chain = self.model.chain();
         let mut out = q.to_vec();
         for (i, segment) in chain.segments().iter().enumerate() {
-            if matches!(
-                segment.parametrization(),
-                kinematics::Parametrization::Pcc | kinematics::Parametrization::Poly { order: 0 }
-            ) {
-                let theta = &mut out[chain.coordinates(i).start + 1];
-                if theta.abs() < MODEL_MIN_BEND {
-                    *theta = MODEL_MIN_BEND.copysign(if *theta == 0.0 { 1.0 } else { *theta });
-                }
+            let bends = match segment.parametrization() {
+                kinematics::Parametrization::Pcc => 1,
+                kinematics::Parametrization::Poly { order } => order + 1,
+                kinematics::Parametrization::DeltaPcc { .. } => continue,
+            };
+            // Straight when every curvature coefficient is below the floor: θ_0 takes it.
+            let start = chain.coordinates(i).start + 1;
+            if out[start..start + bends]
+                .iter()
+                .all(|t| t.abs() < MODEL_MIN_BEND)
+            {
+                let theta = &mut out[start];
+                *theta = MODEL_MIN_BEND.copysign(if *theta == 0.0 { 1.0 } else { *theta });
             }
         }
         out
@@ -276,6 +345,8 @@ pub struct Update {
     /// The same with the true plant's `∂ÿ/∂v` along the measured trial, when the trial
     /// carries it: what decides convergence when the model is wrong.
     pub plant_contraction: Option<f64>,
+    /// The trial-domain laws' prediction of trial j+1's error, `e_j − G δu` (linear model).
+    pub predicted_error: Option<Vec<DVector<f64>>>,
 }
 
 /// `m⁺`: the inverse of a square regular matrix by LU, `(mᵀm)⁻¹mᵀ` of a full-column-rank tall
@@ -358,6 +429,9 @@ impl LearningLaw {
         }
         let p = model.controls();
         let outputs = reference.y.first().map_or(0, DVector::len);
+        if self.gain.is_trial_domain() {
+            return self.trial_domain_update(model, reference, input, trial);
+        }
         if !(self.kp.fits(outputs) && self.kv.fits(outputs)) {
             return Err(LawError::Shape(format!(
                 "K_P and K_V need one entry per output component ({outputs})"
@@ -378,8 +452,9 @@ impl LearningLaw {
                 time,
             )?;
             let plant_gain = &local.dh * &local.minv_a; // ∂h M⁻¹ A (p × p)
-            let upsilon = match self.gain {
+            let upsilon = match &self.gain {
                 LearningGain::Paper { zeta, .. } => {
+                    let zeta = *zeta;
                     damped_pinv(
                         &(&local.dh * &local.actuation / inertia_bound),
                         self.inverse_damping,
@@ -388,9 +463,12 @@ impl LearningLaw {
                     )? * zeta
                 }
                 LearningGain::ModelInverse { zeta } => {
-                    damped_pinv(&plant_gain, self.inverse_damping, k, "∂h M⁻¹ A")? * zeta
+                    damped_pinv(&plant_gain, self.inverse_damping, k, "∂h M⁻¹ A")? * *zeta
                 }
                 LearningGain::Identity => identity.clone(),
+                LearningGain::NormOptimal { .. } | LearningGain::Gradient { .. } => {
+                    unreachable!("trial-domain laws return above")
+                }
             };
             let predicted = &local.dh * (&local.free_acceleration + &local.minv_a * &input[k])
                 + &local.curvature;
@@ -425,6 +503,56 @@ impl LearningLaw {
             input: next,
             contraction,
             plant_contraction,
+            predicted_error: None,
+        })
+    }
+
+    /// `NormOptimal` and `Gradient`: one step on the linearisation along trial j. Its `σ̄` is
+    /// the predicted factor `‖e_{j+1}‖_Q / ‖e_j‖_Q` of the linear model (< 1 by construction).
+    fn trial_domain_update(
+        &self,
+        model: &LearningModel,
+        reference: &Reference,
+        input: &[DVector<f64>],
+        trial: &TrialData,
+    ) -> Result<Update, LawError> {
+        let error: Vec<DVector<f64>> = reference
+            .y
+            .iter()
+            .zip(&trial.y)
+            .map(|(yd, y)| yd - y)
+            .collect();
+        let lin = model.linearise(&reference.time, trial, input, model.input_hold)?;
+        let (step, q) = match &self.gain {
+            LearningGain::NormOptimal {
+                output_weights,
+                input_weights,
+            } => (
+                lin.norm_optimal(output_weights, input_weights, &error)?,
+                output_weights,
+            ),
+            LearningGain::Gradient {
+                step,
+                output_weights,
+            } => (lin.gradient(output_weights, *step, &error)?, output_weights),
+            _ => unreachable!("called for trial-domain laws only"),
+        };
+        let q_norm = |e: &[DVector<f64>]| e.iter().map(|e| e.component_mul(q).dot(e)).sum::<f64>();
+        let before = q_norm(&error);
+        let contraction = if before > 0.0 {
+            (q_norm(&step.predicted_error) / before).sqrt()
+        } else {
+            0.0
+        };
+        Ok(Update {
+            input: input
+                .iter()
+                .zip(&step.input_change)
+                .map(|(u, du)| u + du)
+                .collect(),
+            contraction,
+            plant_contraction: None,
+            predicted_error: Some(step.predicted_error),
         })
     }
 }

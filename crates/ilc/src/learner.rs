@@ -40,6 +40,13 @@ pub struct IterationReport {
     pub plant_contraction: Option<f64>,
     /// Samples at which an actuator saturated.
     pub saturated_samples: usize,
+    /// The RMS error the linear model predicted for this trial when the previous update was
+    /// computed (trial-domain laws only): next to `metrics.rms`, it shows how far the
+    /// linearisation can be trusted.
+    pub predicted_rms: Option<f64>,
+    /// Trial-domain laws: this trial's `‖e‖_Q` was above the best trial's, so the next update
+    /// starts again from the best trial's input, with the law made more cautious.
+    pub rejected: bool,
 }
 
 /// How a learning run ended.
@@ -49,7 +56,7 @@ pub struct LearningOutcome {
     pub iterations: Vec<IterationReport>,
     /// Whether the stop rule's tolerance was met.
     pub converged: bool,
-    /// The input of the last trial.
+    /// The input of the last trial (of the best trial, for the trial-domain laws).
     pub final_input: Vec<DVector<f64>>,
 }
 
@@ -123,6 +130,13 @@ impl Learner {
         let mut input = initial_input;
         let mut iterations = Vec::new();
         let mut converged = false;
+        let mut predicted_rms = None;
+        let mut safeguard = self.law.gain.output_weights().map(|q| Safeguard {
+            weights: q.clone(),
+            caution: 1.0,
+            best: None,
+            expected: None,
+        });
         for j in 0..self.stop.max_iterations.max(1) {
             let trial = plant
                 .trial(j, &input, None)
@@ -138,14 +152,30 @@ impl Learner {
             };
             converged = measure < self.stop.tolerance;
             let last = converged || j + 1 >= self.stop.max_iterations;
+            let rejected = safeguard
+                .as_mut()
+                .is_some_and(|g| !g.judge(&error, &input, &trial));
             let update = if last {
                 None
             } else {
-                let u = self.law.update(
+                let (law, base_input, base_trial) = match &safeguard {
+                    Some(g) => {
+                        let (_, u, t) = g.best.as_ref().expect("judged at least once");
+                        let mut law = self.law.clone();
+                        law.gain = law.gain.cautious(g.caution);
+                        (std::borrow::Cow::Owned(law), u.as_slice(), t)
+                    }
+                    None => (
+                        std::borrow::Cow::Borrowed(&self.law),
+                        input.as_slice(),
+                        &trial,
+                    ),
+                };
+                let u = law.update(
                     &self.model,
                     &self.reference,
-                    &input,
-                    &trial,
+                    base_input,
+                    base_trial,
                     self.inertia_bound,
                 );
                 Some(u.map_err(|source| LearnError::Law {
@@ -159,6 +189,8 @@ impl Learner {
                 contraction: update.as_ref().map(|u| u.contraction),
                 plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
                 saturated_samples: trial.saturated_samples,
+                predicted_rms,
+                rejected,
             };
             observe(&report, &trial, &input).map_err(|message| LearnError::Observer {
                 iteration: j,
@@ -166,6 +198,13 @@ impl Learner {
             })?;
             iterations.push(report);
             let Some(update) = update else { break };
+            predicted_rms = update
+                .predicted_error
+                .as_ref()
+                .map(|e| error_metrics(&self.reference.time, e, self.lambda).rms);
+            if let (Some(g), Some(e)) = (safeguard.as_mut(), update.predicted_error.as_ref()) {
+                g.expected = Some(g.q_norm2(e));
+            }
             let next = match &self.q_filter {
                 Some(q) => q.apply(&update.input),
                 None => update.input,
@@ -178,11 +217,60 @@ impl Learner {
             }
             input = next;
         }
+        let final_input = match safeguard.and_then(|g| g.best) {
+            Some((_, best, _)) if !converged => best,
+            _ => input,
+        };
         Ok(LearningOutcome {
             iterations,
             converged,
-            final_input: input,
+            final_input,
         })
+    }
+}
+
+/// The trust region of the trial-domain laws (Levenberg–Marquardt on the trial): a trial whose
+/// `‖e‖²_Q` is above the best so far is rejected (the next update starts again from the best
+/// trial, `caution` × 4); an accepted trial that achieved at least 3/4 of the predicted decrease
+/// halves `caution` (not below 1), one that achieved less than 1/4 doubles it.
+#[derive(Debug)]
+struct Safeguard {
+    weights: DVector<f64>,
+    /// Multiplies R (divides the gradient step).
+    caution: f64,
+    /// `(‖e‖²_Q, input, trial)` of the best trial.
+    best: Option<(f64, Vec<DVector<f64>>, TrialData)>,
+    /// The linear model's `‖e‖²_Q` for the trial being run.
+    expected: Option<f64>,
+}
+
+impl Safeguard {
+    fn q_norm2(&self, error: &[DVector<f64>]) -> f64 {
+        error
+            .iter()
+            .map(|e| e.component_mul(&self.weights).dot(e))
+            .sum()
+    }
+
+    /// Whether the trial is accepted (it becomes the best).
+    fn judge(&mut self, error: &[DVector<f64>], input: &[DVector<f64>], trial: &TrialData) -> bool {
+        let measured = self.q_norm2(error);
+        if let Some((best, _, _)) = &self.best {
+            if measured > *best {
+                self.caution *= 4.0;
+                return false;
+            }
+            if let Some(expected) = self.expected.filter(|e| *e < *best) {
+                let achieved = (best - measured) / (best - expected);
+                if achieved >= 0.75 {
+                    self.caution = (self.caution / 2.0).max(1.0);
+                } else if achieved < 0.25 {
+                    self.caution *= 2.0;
+                }
+            }
+        }
+        self.best = Some((measured, input.to_vec(), trial.clone()));
+        true
     }
 }
 

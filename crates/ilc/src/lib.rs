@@ -11,6 +11,7 @@ mod metrics;
 mod plant;
 mod qfilter;
 mod reference;
+mod trial_domain;
 
 pub use law::{
     DEFAULT_INVERSE_DAMPING, FeedbackTerms, InitialGuess, LawError, LearningGain, LearningLaw,
@@ -23,3 +24,4 @@ pub use metrics::{ErrorMetrics, error_metrics, tracking_error};
 pub use plant::{PdGains, Plant, PlantError, TrialData};
 pub use qfilter::QFilter;
 pub use reference::Reference;
+pub use trial_domain::{InputHold, TrialLinearisation, TrialStep};

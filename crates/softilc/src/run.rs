@@ -38,6 +38,12 @@ pub struct IterationSummary {
     pub sigma_true_plant: Option<f64>,
     /// Samples with a saturated actuator.
     pub saturated_samples: usize,
+    /// The RMS error the linear model predicted for this trial from the previous one
+    /// (NormOptimal and Gradient only; `null` on the first trial).
+    pub predicted_rms: Option<f64>,
+    /// NormOptimal and Gradient: this trial was worse than the best one, so the next update
+    /// starts again from the best trial, more cautiously.
+    pub rejected: bool,
 }
 
 /// One controller's learning run.
@@ -217,6 +223,8 @@ fn remove_old_traces(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// `plant_is_model`: the twin's dynamics are the model's, so σ̄ on the plant is σ̄ (not for
+/// trial-domain laws, whose σ̄ is the linear model's prediction).
 fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummary {
     let ErrorMetrics {
         rms,
@@ -235,6 +243,8 @@ fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummar
             .plant_contraction
             .or(report.contraction.filter(|_| plant_is_model)),
         saturated_samples: report.saturated_samples,
+        predicted_rms: report.predicted_rms,
+        rejected: report.rejected,
     }
 }
 
@@ -278,8 +288,12 @@ impl Progress {
             (Some(model), _) => format!("  σ̄ {model:.3}"),
             (None, _) => String::new(),
         };
+        let predicted = report
+            .predicted_rms
+            .map_or(String::new(), |p| format!(" (predicted {p:.5})"))
+            + if report.rejected { " rejected" } else { "" };
         let figures = format!(
-            "RMS {:.5}  max {:.5}{sigma}",
+            "RMS {:.5}{predicted}  max {:.5}{sigma}",
             report.metrics.rms, report.metrics.max_error
         );
         match self {
@@ -524,7 +538,13 @@ impl RunContext<'_> {
             law,
             initial_guess: guess,
         } = setup;
-        let acceleration_weight = law.acceleration_weight;
+        // σ̄ ≥ 1 warns only for the pointwise laws with an acceleration term (eq. 27).
+        let acceleration_weight = if law.gain.is_trial_domain() {
+            0.0
+        } else {
+            law.acceleration_weight
+        };
+        let trial_domain = law.gain.is_trial_domain();
         let learner = Learner {
             model: self.model.clone(),
             law,
@@ -572,7 +592,7 @@ impl RunContext<'_> {
                 let run = &mut summary.runs[index];
                 run.per_iteration.push(summary_of(
                     report,
-                    self.rig.is_none() && self.scenario.plant_is_model(),
+                    self.rig.is_none() && self.scenario.plant_is_model() && !trial_domain,
                 ));
                 run.rms.push(report.metrics.rms);
                 run.iterations = run.per_iteration.len();
@@ -683,7 +703,11 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         .with_context(|| format!("building the twin of {}", scenario.path.display()))?;
     let trajectory = scenario.trajectory();
     let reference = scenario.sampled_reference(&twin);
-    let model = scenario.learning_model();
+    let mut model = scenario.learning_model();
+    // The rig writes one command per period and holds it; the twin interpolates.
+    if options.hardware.is_some() {
+        model.input_hold = ilc::InputHold::Zero;
+    }
     let desired = model
         .desired_configurations(&reference)
         .map(|[q, _, _]| q)

@@ -175,7 +175,7 @@ pub enum ReferenceSpec {
 }
 
 /// Learning gain keyword.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum GainSpec {
     /// Eq. (34).
@@ -196,6 +196,90 @@ pub enum GainSpec {
 
     /// Υ = I.
     Identity,
+    /// Norm-optimal ILC on the trial linearisation (docs/learning.md, "Norm-optimal ILC").
+    NormOptimal {
+        /// Q: one weight per output component, or one for all (default 1).
+        #[serde(default = "unit_weight")]
+        q: GainValue,
+        /// R: one weight per controller input, or one for all (default 1e-4).
+        #[serde(default = "default_input_weight")]
+        r: GainValue,
+    },
+    /// Gradient ILC `β Gᵀ Q e` with `β = step / λ_max(GᵀQG)`.
+    Gradient {
+        /// Relative step, in (0, 2) (default 1).
+        #[serde(default = "unit_step")]
+        step: f64,
+        /// Q: one weight per output component, or one for all (default 1).
+        #[serde(default = "unit_weight")]
+        q: GainValue,
+    },
+}
+
+fn unit_weight() -> GainValue {
+    GainValue::Uniform(1.0)
+}
+
+fn default_input_weight() -> GainValue {
+    GainValue::Uniform(DEFAULT_INPUT_WEIGHT)
+}
+
+fn unit_step() -> f64 {
+    1.0
+}
+
+/// `NormOptimal`'s default R weight (per controller input unit², against Q = 1 per output
+/// unit²): docs/learning.md, "Norm-optimal ILC", gives how it was chosen.
+pub const DEFAULT_INPUT_WEIGHT: f64 = 1e-4;
+
+impl GainValue {
+    fn weights(&self, len: usize) -> DVector<f64> {
+        match self {
+            GainValue::Uniform(k) => DVector::from_element(len, *k),
+            GainValue::PerOutput(k) => DVector::from_column_slice(k),
+        }
+    }
+
+    fn check_weights(&self, what: &str, len: usize, of: &str) -> Result<(), String> {
+        let values: Vec<f64> = match self {
+            GainValue::Uniform(k) => vec![*k],
+            GainValue::PerOutput(k) if k.len() != len => {
+                return Err(format!(
+                    "{what} has {} weights, the {of} has {len} components",
+                    k.len()
+                ));
+            }
+            GainValue::PerOutput(k) => k.clone(),
+        };
+        match values.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
+            Some(w) => Err(format!("{what} weights must be finite and > 0 (got {w})")),
+            None => Ok(()),
+        }
+    }
+}
+
+impl GainSpec {
+    fn check(&self, what: &str, outputs: usize, controls: usize) -> Result<(), String> {
+        match self {
+            GainSpec::NormOptimal { q, r } => {
+                q.check_weights(&format!("{what} NormOptimal q"), outputs, "output")?;
+                r.check_weights(
+                    &format!("{what} NormOptimal r"),
+                    controls,
+                    "controller input",
+                )
+            }
+            GainSpec::Gradient { step, q } => {
+                if !(step.is_finite() && *step > 0.0 && *step < 2.0) {
+                    return Err(format!(
+                        "{what} Gradient step must be in (0, 2) (got {step})"
+                    ));
+                }
+                q.check_weights(&format!("{what} Gradient q"), outputs, "output")
+            }
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Initial guess keyword.
@@ -556,8 +640,10 @@ fn scaled(robot: &RobotSpec, scale: &ScaleSpec) -> Result<RobotSpec, String> {
     Ok(out)
 }
 
+/// `(outputs, controls)`: the sizes of Q and R.
 fn law_of(
-    gain: GainSpec,
+    gain: &GainSpec,
+    (outputs, controls): (usize, usize),
     kp: &GainValue,
     kv: &GainValue,
     w: f64,
@@ -570,15 +656,23 @@ fn law_of(
                 zeta,
                 inertia_bound,
             } => LearningGain::Paper {
-                zeta,
-                inertia_bound,
+                zeta: *zeta,
+                inertia_bound: *inertia_bound,
             },
-            GainSpec::ModelInverse { zeta } => LearningGain::ModelInverse { zeta },
+            GainSpec::ModelInverse { zeta } => LearningGain::ModelInverse { zeta: *zeta },
             GainSpec::InputInverse => LearningGain::Paper {
                 zeta: 1.0,
                 inertia_bound: Some(1.0),
             },
             GainSpec::Identity => LearningGain::Identity,
+            GainSpec::NormOptimal { q, r } => LearningGain::NormOptimal {
+                output_weights: q.weights(outputs),
+                input_weights: r.weights(controls),
+            },
+            GainSpec::Gradient { step, q } => LearningGain::Gradient {
+                step: *step,
+                output_weights: q.weights(outputs),
+            },
         },
         kp: kp.to_gain(),
         kv: kv.to_gain(),
@@ -669,6 +763,13 @@ impl Scenario {
         }
         c.kp.check("controller kp", p)?;
         c.kv.check("controller kv", p)?;
+        let controls = self.input_map().controls(self.robot.model.inputs());
+        c.gain.check("controller gain", p, controls)?;
+        for v in &self.spec.variants {
+            if let Some(g) = &v.gain {
+                g.check(&format!("variant {:?} gain", v.name), p, controls)?;
+            }
+        }
         for v in &self.spec.variants {
             if let Some(kp) = &v.kp {
                 kp.check(&format!("variant {:?} kp", v.name), p)?;
@@ -808,6 +909,11 @@ impl Scenario {
             output: self.robot.output.clone(),
             input_gain: map.gain(m),
             input_offset: DVector::from_vec(map.offset(m)),
+            tension_limits: match &map {
+                InputMap::Tendons { limits, .. } => Some((limits.min, limits.max)),
+                InputMap::Direct => None,
+            },
+            input_hold: ilc::InputHold::Linear,
         }
     }
 
@@ -966,10 +1072,13 @@ impl Scenario {
     pub fn controllers(&self) -> Vec<ControllerSetup> {
         let c = &self.spec.controller;
         let default_damping = self.learning_model().default_inverse_damping();
+        let outputs = self.robot.output.dim(self.robot.model.chain());
+        let controls = self.input_map().controls(self.robot.model.inputs());
         let mut out = vec![ControllerSetup {
             name: "ilc".into(),
             law: law_of(
-                c.gain,
+                &c.gain,
+                (outputs, controls),
                 &c.kp,
                 &c.kv,
                 c.acceleration_weight,
@@ -982,7 +1091,8 @@ impl Scenario {
             out.push(ControllerSetup {
                 name: v.name.clone(),
                 law: law_of(
-                    v.gain.unwrap_or(c.gain),
+                    v.gain.as_ref().unwrap_or(&c.gain),
+                    (outputs, controls),
                     v.kp.as_ref().unwrap_or(&c.kp),
                     v.kv.as_ref().unwrap_or(&c.kv),
                     v.acceleration_weight.unwrap_or(c.acceleration_weight),

@@ -44,6 +44,8 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
         output: kinematics::OutputMap::Identity,
         input_gain: DMatrix::identity(3, 3),
         input_offset: DVector::zeros(3),
+        tension_limits: None,
+        input_hold: ilc::InputHold::Linear,
     };
     let qd: Vec<DVector<f64>> = reference.y.clone();
     let inertia_bound = learning.inertia_bound(&qd);

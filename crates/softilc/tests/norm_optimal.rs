@@ -1,0 +1,202 @@
+//! The trial-domain laws (NormOptimal, Gradient) on the nonlinear twin: the linearisation along
+//! a trial predicts a small step's effect to first order, tension limits hold, learning
+//! converges on the rig twin, and bad weights are named.
+
+use ilc::{InputHold, Plant, tracking_error};
+use nalgebra::DVector;
+use softilc::{RunOptions, TwinPlant, load_scenario, run_scenario};
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn twin_plant(scenario: &softilc::Scenario) -> TwinPlant {
+    TwinPlant {
+        twin: scenario.twin().expect("twin"),
+        reference: scenario.trajectory(),
+        report_true_gain: false,
+    }
+}
+
+fn distance(a: &[DVector<f64>], b: &[DVector<f64>]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).norm_squared())
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// `e(u + ε δu) ≈ e(u) − ε G δu`: the linear model predicts a step's effect to within 1 %, and
+/// its relative miss does not grow as the step shrinks. On 2PCC (direct actuation: no clamp)
+/// from its model-based input.
+#[test]
+fn the_linearisation_predicts_a_small_step_to_first_order() {
+    let s = load_scenario(&repo().join("scenarios/sim-2pcc.ron")).expect("scenario");
+    let mut plant = twin_plant(&s);
+    let reference = s.sampled_reference(&plant.twin);
+    let model = s.learning_model();
+    let u0 = ilc::initial_guess(ilc::InitialGuess::ModelBased, &model, &reference).expect("u0");
+    let trial = plant.trial(0, &u0, None).expect("trial");
+    let e0 = tracking_error(&reference, &trial);
+    let lin = model
+        .linearise(&reference.time, &trial, &u0, InputHold::Linear)
+        .expect("linearisation");
+    let q = DVector::from_vec(vec![1.0, 1.0, 100.0]);
+    let r = DVector::from_element(3, 1e-4);
+    let step = lin.norm_optimal(&q, &r, &e0).expect("step");
+    let miss = |eps: f64, plant: &mut TwinPlant| {
+        let du: Vec<DVector<f64>> = step.input_change.iter().map(|d| d * eps).collect();
+        let u: Vec<DVector<f64>> = u0.iter().zip(&du).map(|(u, d)| u + d).collect();
+        let measured = tracking_error(&reference, &plant.trial(1, &u, None).expect("trial"));
+        let predicted: Vec<DVector<f64>> = e0
+            .iter()
+            .zip(lin.response(&du))
+            .map(|(e, y)| e - y)
+            .collect();
+        (distance(&measured, &predicted), distance(&measured, &e0))
+    };
+    let (miss_big, change_big) = miss(0.5, &mut plant);
+    let (miss_small, change_small) = miss(0.25, &mut plant);
+    eprintln!(
+        "ε = 0.5: miss {miss_big:.3e} of change {change_big:.3e}; ε = 0.25: miss {miss_small:.3e} of {change_small:.3e}"
+    );
+    // The frozen-Jacobian discretisation is exact to O(T) per period: ≈ 0.14 % of the change
+    // here, the same at both steps (no second-order growth at this size). 1 % bounds it.
+    for (miss, change) in [(miss_big, change_big), (miss_small, change_small)] {
+        assert!(
+            miss < 0.01 * change,
+            "the linear model misses {miss:e} of a {change:e} change"
+        );
+    }
+    assert!(
+        miss_small / change_small <= 1.2 * miss_big / change_big,
+        "the relative miss grows as the step shrinks: the linearisation is not first-order exact"
+    );
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir.join("robots")).expect("dir");
+    let robot = "rig-delta-pcc.ron";
+    std::fs::copy(
+        repo().join("scenarios/robots").join(robot),
+        dir.join("robots").join(robot),
+    )
+    .expect("robot");
+    let path = dir.join(format!("{name}.ron"));
+    std::fs::write(&path, text).expect("write");
+    path
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("softilc-no-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn track_with(gain: &str, limits: (f64, f64), iterations: usize) -> String {
+    format!(
+        r#"Scenario(
+    name: "track-no",
+    robot: "robots/rig-delta-pcc.ron",
+    reference: MinimumJerk(from: [-0.05, 0.01, 0.0], to: [0.15, 0.2, -5e-3], duration: 5.0),
+    controller: (gain: {gain}, kp: 0.0, kv: 0.0, acceleration_weight: 0.0, initial_guess: Zero, pretension: 1.0, tension_limits: {limits:?}),
+    stop: (tolerance: 0.005, max_iterations: {iterations}),
+)"#
+    )
+}
+
+/// The rig twin's Track learned by norm-optimal ILC: below the tolerance, every trial's
+/// applied tension within the limits, the best trial's ‖e‖ never rising.
+#[test]
+fn norm_optimal_learns_track_within_the_tension_limits() {
+    let dir = temp("track");
+    let path = write(
+        &dir,
+        "track-no",
+        &track_with("NormOptimal()", (0.1, 100.0), 6),
+    );
+    let s = load_scenario(&path).unwrap_or_else(|e| panic!("{e}"));
+    let summary = run_scenario(&s, &RunOptions::simulated(dir.join("out"), true))
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let rms: Vec<f64> = summary.per_iteration.iter().map(|r| r.rms).collect();
+    eprintln!("RMS {rms:?}");
+    assert!(summary.converged, "did not converge: {rms:?}");
+    let mut best = f64::INFINITY;
+    for r in &summary.per_iteration {
+        if !r.rejected {
+            assert!(
+                r.rms <= best * 1.0001,
+                "accepted trial worse than the best: {rms:?}"
+            );
+            best = best.min(r.rms);
+        }
+    }
+    // Tensions as the twin applied them, from the recorded trial of the learned input.
+    let mut plant = twin_plant(&s);
+    let reference = s.sampled_reference(&plant.twin);
+    let model = s.learning_model();
+    let zero = vec![DVector::zeros(3); reference.len()];
+    let trial = plant.trial(0, &zero, None).expect("trial");
+    let lin = model
+        .linearise(&reference.time, &trial, &zero, InputHold::Linear)
+        .expect("lin");
+    let e = tracking_error(&reference, &trial);
+    let q = DVector::from_element(3, 1.0);
+    let big = lin
+        .norm_optimal(&q, &DVector::from_element(3, 1e-9), &e)
+        .expect("step");
+    // An aggressive step asks for more than the tendons give; the twin clamps every sample.
+    let record = plant
+        .twin
+        .run_trial(1, &big.input_change, None)
+        .expect("trial");
+    let saturated = record.saturated.iter().filter(|&&s| s).count();
+    assert!(saturated > 0, "the test step should reach a limit");
+    for u in &record.u {
+        assert!(
+            u.iter().all(|&t| (0.1..=100.0).contains(&t)),
+            "tension out of limits: {u}"
+        );
+    }
+}
+
+/// Bad weights and steps are named with the scenario file.
+#[test]
+fn bad_weights_are_clear_errors() {
+    let dir = temp("bad");
+    for (gain, expected) in [
+        (
+            "NormOptimal(q: [1.0, 1.0])",
+            "q has 2 weights, the output has 3",
+        ),
+        (
+            "NormOptimal(r: -1.0)",
+            "r weights must be finite and > 0 (got -1)",
+        ),
+        (
+            "NormOptimal(r: [1.0, 0.0, 1.0])",
+            "r weights must be finite and > 0 (got 0)",
+        ),
+        (
+            "NormOptimal(r: [1.0, 1.0])",
+            "r has 2 weights, the controller input has 3",
+        ),
+        (
+            "Gradient(step: 2.5)",
+            "Gradient step must be in (0, 2) (got 2.5)",
+        ),
+        ("Gradient(q: 0.0)", "q weights must be finite and > 0"),
+    ] {
+        let path = write(&dir, "bad", &track_with(gain, (0.1, 100.0), 3));
+        let err = match load_scenario(&path) {
+            Ok(_) => panic!("{gain} was accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(err.contains(expected), "{gain}: {err}");
+        assert!(
+            err.contains("bad.ron"),
+            "{gain}: the error does not name the file: {err}"
+        );
+    }
+}
