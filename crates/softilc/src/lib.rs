@@ -18,6 +18,7 @@
 
 pub mod figures;
 mod hardware_run;
+mod page;
 mod report;
 mod robot_file;
 mod run;

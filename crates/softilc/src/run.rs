@@ -2,6 +2,7 @@
 
 use crate::figures;
 use crate::hardware_run::{HardwareTarget, RigSummary, Session, open_session, snapshot_of};
+use crate::page;
 use crate::robot_file::coordinate_names;
 use crate::scenario::{ControllerSetup, Scenario};
 use crate::twin_plant::TwinPlant;
@@ -669,7 +670,8 @@ impl RunContext<'_> {
 
 /// Runs every controller of `scenario` (and the PD baseline) on its twin, each on its own
 /// thread, writing `summary.json` and `traces/CONTROLLER/iteration-NN.csv` into `options.out`
-/// as each trial ends, and `figures/{rms,tracking,backbone}.{png,svg}` as runs end. Results do
+/// as each trial ends, `figures/{rms,tracking,backbone}.{png,svg}` as runs end, and
+/// `index.html` (page.rs) when the run ends, also when it stops with an error. Results do
 /// not depend on the scheduling: every trial's noise is drawn from (seed, iteration).
 pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary> {
     let out = &options.out;
@@ -733,6 +735,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
                     .unwrap_or_else(std::sync::PoisonError::into_inner);
                 st.summary.runs[0].error = Some(format!("{e:#}"));
                 write_json_atomically(&out.join("summary.json"), &st.summary)?;
+                page::write_or_warn(out, &scenario.path, &st.summary); // index.html (page.rs)
                 return Err(e);
             }
         },
@@ -860,7 +863,13 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     state.summary.complete = results.iter().all(Result::is_ok);
     write_json_atomically(&out.join("summary.json"), &state.summary)?;
-    results.into_iter().collect::<Result<Vec<()>>>()?;
+    // --- index.html (page.rs): a run that stopped with an error gets its page now ---
+    let outcome = results.into_iter().collect::<Result<Vec<()>>>();
+    if outcome.is_err() {
+        page::write_or_warn(out, &scenario.path, &state.summary);
+    }
+    outcome?;
+    // ---
     // The figures are drawn after the data are safe on disk; one that fails is a warning.
     let curves = RmsCurves::of(&state.summary);
     let drawn = curves
@@ -878,6 +887,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
     if let Err(e) = drawn {
         eprintln!("{:>16} warning: {e:#}", scenario.spec.name);
     }
+    page::write_or_warn(out, &scenario.path, &state.summary); // index.html (page.rs)
     Ok(state.summary)
 }
 

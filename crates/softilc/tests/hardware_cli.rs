@@ -129,6 +129,11 @@ fn an_unplugged_rig_is_named_and_recorded() {
     assert!(err.contains("/dev/ttyUSB-unplugged"), "{err}");
     let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary written");
     assert!(summary.contains("ttyUSB-unplugged"), "{summary}");
+    let page = std::fs::read_to_string(out.join("index.html")).expect("a page for a failed run");
+    assert!(
+        page.contains("class=\"error\"") && page.contains("ttyUSB-unplugged"),
+        "the page shows the error"
+    );
 }
 
 #[test]

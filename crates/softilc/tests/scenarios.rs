@@ -134,6 +134,24 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
         let svg = std::fs::read_to_string(out.join(format!("figures/{figure}.svg"))).expect("svg");
         assert!(svg.contains("<polyline"), "{figure}.svg has data lines");
     }
+    // index.html: the figures inlined, a row per iteration, nothing fetched.
+    let page = std::fs::read_to_string(out.join("index.html")).expect("index.html");
+    for figure in ["rms", "tracking", "backbone"] {
+        let inline = page
+            .split(&format!("<figure class=\"plot\" id=\"figure-{figure}\""))
+            .nth(1)
+            .expect("the figure is on the page");
+        assert!(inline.contains("<svg") && inline.contains("<polyline"));
+    }
+    assert!(!page.contains("class=\"plot missing\""));
+    assert!(!page.contains("<img") && !page.contains("<script") && !page.contains("src="));
+    let ilc = page
+        .split("data-controller=\"ilc\"")
+        .nth(1)
+        .and_then(|t| t.split("</table>").next())
+        .expect("the ilc table");
+    assert_eq!(ilc.matches("<tr class=\"iteration\">").count(), 3);
+    assert!(page.contains("short.ron"), "the scenario file is named");
 }
 
 #[test]
@@ -196,6 +214,8 @@ fn a_failing_run_keeps_what_it_recorded_and_says_why() {
         "earlier iterations are kept"
     );
     assert!(out.join("traces/ilc/iteration-00.csv").exists());
+    let page = std::fs::read_to_string(out.join("index.html")).expect("index.html");
+    assert!(page.contains("Pcc singularity"), "the page shows the error");
 }
 
 #[test]

@@ -1,0 +1,504 @@
+//! `index.html`: one self-contained page per run, rendered from the [`Summary`] and the SVG
+//! figures the run wrote. Nothing on it is fetched: the style is inline, the figures are inlined
+//! SVG markup, and the only links are relative ones to the run's own files.
+
+use crate::run::{Summary, write_atomically};
+use anyhow::Result;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The figures every run is expected to draw, in page order (any other `figures/*.svg` follows).
+const EXPECTED_FIGURES: [&str; 3] = ["rms", "tracking", "backbone"];
+
+/// The per-iteration columns in page order, with their headings; a field of the summary's
+/// iteration entries not named here gets a column of its own after these, headed by its name.
+const COLUMNS: [(&str, &str); 8] = [
+    ("iteration", "j"),
+    ("rms", "RMS"),
+    ("max_error", "max error"),
+    ("final_error", "final error"),
+    ("lambda_norm", "λ-norm"),
+    ("sigma", "σ̄ (model)"),
+    ("sigma_true_plant", "σ̄ (true plant)"),
+    ("saturated_samples", "saturated samples"),
+];
+
+/// Shown for a value the summary does not have (`null`, or no such field).
+const MISSING: &str = "—";
+
+const STYLE: &str = "body{font-family:sans-serif;margin:1.5em auto;max-width:1000px;padding:0 1em;color:#222}\
+h1{margin-bottom:.2em}code{background:#f3f3f3;padding:0 .2em}\
+table{border-collapse:collapse;margin:.5em 0 1.5em}th,td{border:1px solid #ccc;padding:.2em .6em;text-align:right}\
+th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}\
+figure{margin:1em 0}figure svg{max-width:100%;height:auto}\
+.error,.missing{color:#a00;background:#fff3f3;border-left:4px solid #a00;padding:.3em .6em}\
+.status-incomplete{color:#a00}.status-complete{color:#060}";
+
+/// `text` with `&`, `<`, `>`, `"` and `'` replaced by entities: safe in element content and in
+/// quoted attribute values.
+pub(crate) fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A number as the page shows it: four decimals in the usual range, scientific outside it.
+fn number(x: f64) -> String {
+    if !x.is_finite() {
+        format!("{x}")
+    } else if x == 0.0 || (1e-3..1e4).contains(&x.abs()) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+fn optional(x: Option<f64>) -> String {
+    x.map_or(MISSING.to_owned(), number)
+}
+
+/// One cell of a per-iteration row, from the entry's JSON value (already escaped).
+fn cell(value: Option<&serde_json::Value>) -> String {
+    use serde_json::Value;
+    match value {
+        None | Some(Value::Null) => MISSING.to_owned(),
+        Some(Value::Number(n)) => match (n.as_u64(), n.as_i64(), n.as_f64()) {
+            (Some(u), _, _) => u.to_string(),
+            (None, Some(i), _) => i.to_string(),
+            (None, None, Some(x)) => number(x),
+            (None, None, None) => escape(&n.to_string()),
+        },
+        Some(Value::Bool(b)) => if *b { "yes" } else { "no" }.to_owned(),
+        Some(Value::String(s)) => escape(s),
+        Some(other) => escape(&other.to_string()),
+    }
+}
+
+/// The figure stems to show: the expected ones, then every other `*.svg` in `figure_dir`, sorted.
+fn figure_stems(figure_dir: &Path) -> Vec<String> {
+    let mut stems: Vec<String> = EXPECTED_FIGURES.iter().map(|s| (*s).to_owned()).collect();
+    let mut others: Vec<String> = std::fs::read_dir(figure_dir)
+        .map(|entries| {
+            entries
+                .flatten()
+                .filter_map(|e| {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    name.strip_suffix(".svg").map(str::to_owned)
+                })
+                .filter(|stem| !stem.is_empty() && !stems.contains(stem))
+                .collect()
+        })
+        .unwrap_or_default();
+    others.sort();
+    stems.append(&mut others);
+    stems
+}
+
+/// The `<svg>…</svg>` element of a figure file: whatever precedes it (an XML declaration, a
+/// doctype) is dropped; `None` if the file holds no SVG element.
+fn svg_element(text: &str) -> Option<&str> {
+    let start = text.find("<svg")?;
+    let end = text.rfind("</svg>")? + "</svg>".len();
+    (end > start).then(|| &text[start..end])
+}
+
+/// A name usable in an `id`: ASCII letters, digits, `-` and `_`; anything else becomes `-`.
+fn slug(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect()
+}
+
+fn figures_section(html: &mut String, figure_dir: &Path) {
+    html.push_str("<section id=\"figures\"><h2>Figures</h2>\n");
+    for stem in figure_stems(figure_dir) {
+        let path = figure_dir.join(format!("{stem}.svg"));
+        let id = slug(&stem);
+        let name = escape(&stem);
+        let svg = std::fs::read_to_string(&path)
+            .map_err(|e| e.to_string())
+            .and_then(|text| {
+                svg_element(&text)
+                    .map(str::to_owned)
+                    .ok_or_else(|| "the file holds no <svg> element".to_owned())
+            });
+        match svg {
+            Ok(svg) => {
+                let _ = writeln!(
+                    html,
+                    "<figure class=\"plot\" id=\"figure-{id}\" data-figure=\"{name}\">{svg}\n<figcaption><code>figures/{name}.svg</code> (<a href=\"figures/{name}.png\">PNG</a>)</figcaption></figure>"
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    html,
+                    "<figure class=\"plot missing\" id=\"figure-{id}\" data-figure=\"{name}\"><p class=\"missing\">Figure <code>figures/{name}.svg</code> is missing: {}</p></figure>",
+                    escape(&e)
+                );
+            }
+        }
+    }
+    html.push_str("</section>\n");
+}
+
+fn runs_section(html: &mut String, summary: &Summary) {
+    html.push_str("<section id=\"runs\"><h2>Per iteration</h2>\n");
+    for (index, run) in summary.runs.iter().enumerate() {
+        let controller = escape(&run.controller);
+        let status = match (&run.error, run.converged) {
+            (Some(_), _) => "stopped (error)",
+            (None, true) => "converged",
+            (None, false) => "did not converge",
+        };
+        let _ = writeln!(
+            html,
+            "<section class=\"run\" id=\"run-{index}\"><h3>{controller}</h3>\n<p>{status} after {} iteration(s); initial guess <code>{}</code>; law <code>{}</code>; traces in <a href=\"traces/{}/\"><code>traces/{controller}/</code></a></p>",
+            run.iterations,
+            escape(&run.initial_guess),
+            escape(&run.law),
+            escape(&run.controller),
+        );
+        if let Some(error) = &run.error {
+            let _ = writeln!(html, "<p class=\"error\">Error: {}</p>", escape(error));
+        }
+        let rows: Vec<serde_json::Map<String, serde_json::Value>> = run
+            .per_iteration
+            .iter()
+            .map(|i| match serde_json::to_value(i) {
+                Ok(serde_json::Value::Object(map)) => map,
+                _ => serde_json::Map::new(),
+            })
+            .collect();
+        let mut columns: Vec<(String, String)> = COLUMNS
+            .iter()
+            .map(|(key, heading)| ((*key).to_owned(), (*heading).to_owned()))
+            .collect();
+        let mut extra: Vec<String> = rows
+            .iter()
+            .flat_map(|r| r.keys())
+            .filter(|k| !COLUMNS.iter().any(|(c, _)| c == k))
+            .cloned()
+            .collect();
+        extra.sort();
+        extra.dedup();
+        columns.extend(extra.into_iter().map(|k| (k.clone(), k)));
+        let _ = write!(
+            html,
+            "<table class=\"iterations\" data-controller=\"{controller}\"><thead><tr>"
+        );
+        for (_, heading) in &columns {
+            let _ = write!(html, "<th>{}</th>", escape(heading));
+        }
+        html.push_str("</tr></thead><tbody>\n");
+        for row in &rows {
+            html.push_str("<tr class=\"iteration\">");
+            for (key, _) in &columns {
+                let _ = write!(html, "<td>{}</td>", cell(row.get(key)));
+            }
+            html.push_str("</tr>\n");
+        }
+        html.push_str("</tbody></table></section>\n");
+    }
+    html.push_str("</section>\n");
+}
+
+fn baseline_section(html: &mut String, summary: &Summary) {
+    html.push_str("<section id=\"pd-baseline\"><h2>PD baseline</h2>\n");
+    match (&summary.pd_baseline, &summary.pd_error) {
+        (Some(pd), _) => {
+            let _ = writeln!(
+                html,
+                "<p>PD output feedback, K<sub>P</sub> = {}, K<sub>V</sub> = {}: RMS {}, max error {}, final error {} (<a href=\"traces/pd.csv\"><code>traces/pd.csv</code></a>).</p>",
+                number(pd.kp),
+                number(pd.kv),
+                number(pd.rms),
+                number(pd.max_error),
+                number(pd.final_error)
+            );
+            html.push_str("<table class=\"comparison\"><thead><tr><th>controller</th><th>RMS first</th><th>RMS last</th><th>PD RMS</th><th>PD / last</th></tr></thead><tbody>\n");
+            for run in &summary.runs {
+                let first = run.per_iteration.first().map(|i| i.rms);
+                let last = run.per_iteration.last().map(|i| i.rms);
+                let ratio = last
+                    .filter(|&l| l > 0.0)
+                    .map_or(MISSING.to_owned(), |l| format!("{:.1}×", pd.rms / l));
+                let _ = writeln!(
+                    html,
+                    "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{ratio}</td></tr>",
+                    escape(&run.controller),
+                    optional(first),
+                    optional(last),
+                    number(pd.rms)
+                );
+            }
+            html.push_str("</tbody></table>\n");
+        }
+        (None, Some(error)) => {
+            let _ = writeln!(
+                html,
+                "<p class=\"error\">PD baseline: {}</p>",
+                escape(error)
+            );
+        }
+        (None, None) => html.push_str("<p>This scenario has no PD baseline.</p>\n"),
+    }
+    html.push_str("</section>\n");
+}
+
+/// The page of a run: `summary` as it stands, the scenario file it came from and the SVG
+/// figures in `figure_dir` (a missing one is said on the page).
+pub(crate) fn render(summary: &Summary, scenario_path: &Path, figure_dir: &Path) -> String {
+    let name = escape(&summary.scenario);
+    let mut html = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{name}: softilc run</title><style>{STYLE}</style></head><body>\n"
+    );
+    let _ = writeln!(
+        html,
+        "<header><h1 id=\"scenario\">{name}</h1>\n<p id=\"description\">{}</p>\n<p>Scenario file <code id=\"scenario-path\">{}</code>; results in <a href=\"summary.json\"><code>summary.json</code></a>.</p>",
+        escape(&summary.description),
+        escape(&scenario_path.display().to_string())
+    );
+    let (class, status) = if summary.complete {
+        (
+            "complete",
+            "Complete: every controller finished.".to_owned(),
+        )
+    } else {
+        (
+            "incomplete",
+            "Incomplete: the run stopped with an error, or is still going.".to_owned(),
+        )
+    };
+    let _ = writeln!(
+        html,
+        "<p id=\"status\" class=\"status-{class}\">{status}</p>"
+    );
+    let errors: Vec<String> = summary
+        .runs
+        .iter()
+        .filter_map(|r| {
+            r.error
+                .as_ref()
+                .map(|e| format!("<li>{}: {}</li>", escape(&r.controller), escape(e)))
+        })
+        .chain(
+            summary
+                .pd_error
+                .iter()
+                .map(|e| format!("<li>pd: {}</li>", escape(e))),
+        )
+        .collect();
+    if !errors.is_empty() {
+        let _ = writeln!(
+            html,
+            "<div id=\"errors\" class=\"error\"><strong>Errors</strong><ul>{}</ul></div>",
+            errors.concat()
+        );
+    }
+    html.push_str("</header>\n");
+    figures_section(&mut html, figure_dir);
+    runs_section(&mut html, summary);
+    baseline_section(&mut html, summary);
+    if let Some(rig) = &summary.rig {
+        let json = serde_json::to_string_pretty(rig).unwrap_or_default();
+        let _ = writeln!(
+            html,
+            "<section id=\"rig\"><h2>Hardware</h2><details><summary>devices, timing per trial, faults (as in summary.json)</summary><pre>{}</pre></details></section>",
+            escape(&json)
+        );
+    }
+    html.push_str("</body></html>\n");
+    html
+}
+
+/// Writes `out/index.html` for `summary` (atomically); a page that cannot be written is a
+/// warning, never a lost run (the summary and traces are already on disk).
+pub(crate) fn write_or_warn(out: &Path, scenario_path: &Path, summary: &Summary) {
+    let write = || -> Result<()> {
+        let html = render(summary, scenario_path, &out.join("figures"));
+        write_atomically(&out.join("index.html"), html.as_bytes())
+    };
+    if let Err(e) = write() {
+        eprintln!("{:>16} warning: {e:#}", summary.scenario);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::{BaselineSummary, IterationSummary, RunSummary};
+
+    fn iteration(j: usize, sigma: Option<f64>) -> IterationSummary {
+        IterationSummary {
+            iteration: j,
+            rms: 0.1 / (j + 1) as f64,
+            max_error: 0.2,
+            final_error: 0.05,
+            lambda_norm: 0.3,
+            sigma,
+            sigma_true_plant: None,
+            saturated_samples: 3,
+        }
+    }
+
+    fn run(controller: &str, iterations: usize, error: Option<&str>) -> RunSummary {
+        let per_iteration: Vec<IterationSummary> = (0..iterations)
+            .map(|j| iteration(j, (j + 1 < iterations).then_some(0.5)))
+            .collect();
+        RunSummary {
+            controller: controller.to_owned(),
+            initial_guess: "Model".to_owned(),
+            law: "Law { .. }".to_owned(),
+            converged: error.is_none(),
+            iterations,
+            rms: per_iteration.iter().map(|i| i.rms).collect(),
+            per_iteration,
+            error: error.map(str::to_owned),
+        }
+    }
+
+    fn summary() -> Summary {
+        let runs = vec![run("ilc", 4, None), run("paper", 2, Some("diverged"))];
+        Summary {
+            scenario: "track".to_owned(),
+            description: "a path".to_owned(),
+            converged: true,
+            iterations: 4,
+            per_iteration: runs[0].per_iteration.clone(),
+            runs,
+            pd_baseline: Some(BaselineSummary {
+                kp: 2.0,
+                kv: 0.5,
+                rms: 0.2,
+                max_error: 0.3,
+                final_error: 0.1,
+            }),
+            pd_error: None,
+            complete: true,
+            rig: None,
+        }
+    }
+
+    fn temp_dir(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("softilc-page-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        dir
+    }
+
+    #[test]
+    fn escapes_markup_in_every_text() {
+        assert_eq!(
+            escape(r#"<a href="x">'&'</a>"#),
+            "&lt;a href=&quot;x&quot;&gt;&#39;&amp;&#39;&lt;/a&gt;"
+        );
+        let mut s = summary();
+        s.scenario = "<script>alert(1)</script>".to_owned();
+        s.description = "a & b".to_owned();
+        s.runs[1].controller = "p\"aper".to_owned();
+        s.runs[1].error = Some("<b>boom</b>".to_owned());
+        s.pd_baseline = None;
+        s.pd_error = Some("<i>no pd</i>".to_owned());
+        let html = render(
+            &s,
+            Path::new("scenarios/<x>.ron"),
+            Path::new("/nonexistent"),
+        );
+        assert!(!html.contains("<script>"));
+        assert!(html.contains("&lt;script&gt;alert(1)&lt;/script&gt;"));
+        assert!(html.contains("a &amp; b"));
+        assert!(html.contains("data-controller=\"p&quot;aper\""));
+        assert!(html.contains("&lt;b&gt;boom&lt;/b&gt;"));
+        assert!(!html.contains("<b>boom"));
+        assert!(html.contains("&lt;i&gt;no pd&lt;/i&gt;"));
+        assert!(html.contains("scenarios/&lt;x&gt;.ron"));
+    }
+
+    #[test]
+    fn a_missing_figure_is_reported_on_the_page() {
+        let dir = temp_dir("missing");
+        std::fs::write(
+            dir.join("rms.svg"),
+            "<?xml version=\"1.0\"?>\n<svg width=\"10\" height=\"10\"><text>rms</text></svg>\n",
+        )
+        .expect("write");
+        std::fs::write(dir.join("extra.svg"), "<svg><rect/></svg>").expect("write");
+        std::fs::write(dir.join("backbone.svg"), "not a figure").expect("write");
+        let html = render(&summary(), Path::new("s.ron"), &dir);
+        assert!(html.contains(
+            "id=\"figure-rms\" data-figure=\"rms\"><svg width=\"10\" height=\"10\"><text>rms</text></svg>"
+        ));
+        assert!(!html.contains("<?xml"));
+        assert!(html.contains("id=\"figure-extra\""));
+        let missing = |stem: &str| {
+            html.contains(&format!(
+                "<figure class=\"plot missing\" id=\"figure-{stem}\""
+            ))
+        };
+        assert!(missing("tracking"));
+        assert!(missing("backbone"));
+        assert!(html.contains("holds no &lt;svg&gt; element"));
+        // No figure folder at all: every expected figure is said to be missing.
+        let html = render(&summary(), Path::new("s.ron"), &dir.join("absent"));
+        assert_eq!(html.matches("class=\"plot missing\"").count(), 3);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn every_iteration_row_and_the_errors_are_on_the_page() {
+        let s = summary();
+        let html = render(
+            &s,
+            Path::new("scenarios/track.ron"),
+            Path::new("/nonexistent"),
+        );
+        for run in &s.runs {
+            let table = html
+                .split(&format!("data-controller=\"{}\"", run.controller))
+                .nth(1)
+                .and_then(|rest| rest.split("</table>").next())
+                .expect("a table per controller");
+            assert_eq!(
+                table.matches("<tr class=\"iteration\">").count(),
+                run.per_iteration.len()
+            );
+        }
+        assert!(html.contains("<th>λ-norm</th>"));
+        assert!(html.contains("<th>σ̄ (true plant)</th>"));
+        // The last row has no σ̄, and no row has σ̄ on the true plant.
+        assert!(html.contains("<td>0.5000</td><td>—</td><td>3</td></tr>"));
+        assert!(html.contains("<td>—</td><td>—</td><td>3</td></tr>"));
+        assert!(html.contains("<p class=\"error\">Error: diverged</p>"));
+        assert!(html.contains("id=\"pd-baseline\""));
+        assert!(
+            html.contains("<td>ilc</td><td>0.1000</td><td>0.0250</td><td>0.2000</td><td>8.0×</td>")
+        );
+        assert!(html.contains("scenarios/track.ron"));
+        assert!(html.contains("status-complete"));
+    }
+
+    #[test]
+    fn the_page_is_written_atomically_beside_the_summary() {
+        let dir = temp_dir("write");
+        write_or_warn(&dir, Path::new("s.ron"), &summary());
+        let html = std::fs::read_to_string(dir.join("index.html")).expect("index.html");
+        assert!(html.starts_with("<!DOCTYPE html>"));
+        assert!(!dir.join("index.html.tmp").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
