@@ -31,7 +31,7 @@ h1{margin-bottom:.2em}code{background:#f3f3f3;padding:0 .2em}\
 table{border-collapse:collapse;margin:.5em 0 1.5em}th,td{border:1px solid #ccc;padding:.2em .6em;text-align:right}\
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}\
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}\
-.error,.missing{color:#a00;background:#fff3f3;border-left:4px solid #a00;padding:.3em .6em}\
+.error,p.missing{color:#a00;background:#fff3f3;border-left:4px solid #a00;padding:.3em .6em}\
 .status-incomplete{color:#a00}.status-complete{color:#060}";
 
 /// `text` with `&`, `<`, `>`, `"` and `'` replaced by entities: safe in element content and in
@@ -212,7 +212,11 @@ fn runs_section(html: &mut String, summary: &Summary) {
             }
             html.push_str("</tr>\n");
         }
-        html.push_str("</tbody></table></section>\n");
+        html.push_str("</tbody></table>\n");
+        if rows.is_empty() {
+            html.push_str("<p>No trial finished.</p>\n");
+        }
+        html.push_str("</section>\n");
     }
     html.push_str("</section>\n");
 }
