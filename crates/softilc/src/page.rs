@@ -357,6 +357,8 @@ mod tests {
             sigma,
             sigma_true_plant: None,
             saturated_samples: 3,
+            predicted_rms: None,
+            rejected: false,
         }
     }
 
