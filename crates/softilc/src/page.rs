@@ -12,15 +12,17 @@ const EXPECTED_FIGURES: [&str; 3] = ["rms", "tracking", "backbone"];
 
 /// The per-iteration columns in page order, with their headings; a field of the summary's
 /// iteration entries not named here gets a column of its own after these, headed by its name.
-const COLUMNS: [(&str, &str); 8] = [
+const COLUMNS: [(&str, &str); 10] = [
     ("iteration", "j"),
     ("rms", "RMS"),
+    ("predicted_rms", "predicted RMS"),
     ("max_error", "max error"),
     ("final_error", "final error"),
     ("lambda_norm", "λ-norm"),
     ("sigma", "σ̄ (model)"),
     ("sigma_true_plant", "σ̄ (true plant)"),
     ("saturated_samples", "saturated samples"),
+    ("rejected", "rejected"),
 ];
 
 /// Shown for a value the summary does not have (`null`, or no such field).
@@ -487,8 +489,8 @@ mod tests {
         assert!(html.contains("<th>λ-norm</th>"));
         assert!(html.contains("<th>σ̄ (true plant)</th>"));
         // The last row has no σ̄, and no row has σ̄ on the true plant.
-        assert!(html.contains("<td>0.5000</td><td>—</td><td>3</td></tr>"));
-        assert!(html.contains("<td>—</td><td>—</td><td>3</td></tr>"));
+        assert!(html.contains("<td>0.5000</td><td>—</td><td>3</td><td>no</td></tr>"));
+        assert!(html.contains("<td>—</td><td>—</td><td>3</td><td>no</td></tr>"));
         assert!(html.contains("<p class=\"error\">Error: diverged</p>"));
         assert!(html.contains("id=\"pd-baseline\""));
         assert!(
