@@ -267,6 +267,11 @@ impl TrialLinearisation {
     }
 }
 
+/// Samples between two evaluations of `F`, linearly interpolated in between: `F` changes by
+/// a few % over 60 ms on the shipped motions (interpolation error ≪ the O(T) of the frozen
+/// discretisation), and its dual passes are the cost of an update (docs/learning.md).
+const JACOBIAN_STRIDE: usize = 6;
+
 /// Power iterations for `λ_max(GᵀQG)`: the estimate approaches from below, so 30 steps leave
 /// `step < 2` safely monotone for the step sizes shipped (≤ 1).
 const POWER_ITERATIONS: usize = 30;
@@ -302,9 +307,19 @@ impl LearningModel {
             c: Vec::with_capacity(samples),
         };
         let chain = model.chain();
+        let dynamics_error = |k: usize| {
+            move |source| LawError::Dynamics {
+                sample: k,
+                time: time[k],
+                source,
+            }
+        };
+        // F at the knots 0, STRIDE, 2·STRIDE, …, N − 2, linear in between.
+        let last = samples.saturating_sub(2);
+        type Knot = (usize, DMatrix<f64>);
+        let mut knots: Option<(Knot, Knot)> = None;
         for k in 0..samples {
             let q = self.away_from_singularity(trial.q[k].as_slice());
-            let qdot = trial.qdot[k].as_slice();
             let mut c = DMatrix::zeros(self.output.dim(chain), s);
             c.view_mut((0, 0), (c.nrows(), n))
                 .copy_from(&self.output.jacobian(chain, &q));
@@ -312,14 +327,12 @@ impl LearningModel {
             if k + 1 == samples {
                 break;
             }
-            let dynamics_error = |source| LawError::Dynamics {
-                sample: k,
-                time: time[k],
-                source,
-            };
+            // G exactly at every sample (interpolating it costs 0.3 % of a step's effect on
+            // 2PCC, against second-order agreement this way: tests/norm_optimal.rs).
             let (tensions, active) = self.actuator_inputs(&input[k]);
+            let qdot = trial.qdot[k].as_slice();
             forward_dynamics(model, &mut data, &q, qdot, tensions.as_slice(), None)
-                .map_err(dynamics_error)?;
+                .map_err(dynamics_error(k))?;
             let chol = data
                 .mass_matrix
                 .clone()
@@ -336,25 +349,33 @@ impl LearningModel {
                     0.0
                 }
             });
-            let minv_a = chol.solve(&(&data.actuation * du_dv));
-            // F = ∂(q̇, q̈)/∂(q, q̇), one dual direction per state coordinate.
-            let mut f = DMatrix::zeros(s, s);
-            f.view_mut((0, n), (n, n)).fill_with_identity();
-            let u_dual: Vec<Dual64> = tensions.iter().map(|&u| Dual64::from(u)).collect();
-            for d in 0..s {
-                let seed = |i: usize, x: f64| Dual64::new(x, if i == d { 1.0 } else { 0.0 });
-                let qd: Vec<Dual64> = q.iter().enumerate().map(|(i, &x)| seed(i, x)).collect();
-                let vd: Vec<Dual64> = qdot
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &x)| seed(n + i, x))
-                    .collect();
-                let qddot = forward_dynamics(model, &mut dual, &qd, &vd, &u_dual, None)
-                    .map_err(dynamics_error)?;
-                for i in 0..n {
-                    f[(n + i, d)] = qddot[i].eps;
-                }
+            // Move the window [a, b] of knots forward once k leaves it (b becomes the new a).
+            if knots.as_ref().is_none_or(|(_, (b, _))| k > *b) {
+                let (a, fa) = match knots.take() {
+                    Some((_, previous)) => previous,
+                    None => (
+                        0,
+                        self.state_jacobian(&mut dual, trial, input, 0, dynamics_error(0))?,
+                    ),
+                };
+                let b = (a + JACOBIAN_STRIDE).min(last);
+                let fb = if b == a {
+                    fa.clone()
+                } else {
+                    self.state_jacobian(&mut dual, trial, input, b, dynamics_error(b))?
+                };
+                knots = Some(((a, fa), (b, fb)));
             }
+            let Some(((a, fa), (b, fb))) = &knots else {
+                unreachable!("set above")
+            };
+            let f = if b == a {
+                fa.clone()
+            } else {
+                let w = (k - a) as f64 / (b - a) as f64;
+                fa * (1.0 - w) + fb * w
+            };
+            let minv_a = chol.solve(&(&data.actuation * du_dv));
             let mut g = DMatrix::zeros(s, p);
             g.view_mut((n, 0), (n, p)).copy_from(&minv_a);
             let period = time[k + 1] - time[k];
@@ -364,6 +385,58 @@ impl LearningModel {
             lin.gamma_next.push(next);
         }
         Ok(lin)
+    }
+
+    /// `F = ∂(q̇, q̈)/∂(q, q̇)` at sample `k`: one dual pass of forward dynamics per `q_i` gives
+    /// `∂q̈/∂q` and `∂M/∂q_i`; the `q̇` half is analytic, `∂q̈/∂q̇ = −M⁻¹ (2 C + D)` with the
+    /// Christoffel `C` (`C q̇` is quadratic in `q̇`, `D` constant).
+    fn state_jacobian(
+        &self,
+        dual: &mut Data<Dual64>,
+        trial: &TrialData,
+        input: &[DVector<f64>],
+        k: usize,
+        dynamics_error: impl Fn(dynamics::DynamicsError) -> LawError,
+    ) -> Result<DMatrix<f64>, LawError> {
+        let model = &self.model;
+        let n = model.dof();
+        let q = self.away_from_singularity(trial.q[k].as_slice());
+        let qdot = trial.qdot[k].as_slice();
+        let (tensions, _) = self.actuator_inputs(&input[k]);
+        let u: Vec<Dual64> = tensions.iter().map(|&u| Dual64::from(u)).collect();
+        let qdot_dual: Vec<Dual64> = qdot.iter().map(|&v| Dual64::from(v)).collect();
+        let mut f = DMatrix::zeros(2 * n, 2 * n);
+        f.view_mut((0, n), (n, n)).fill_with_identity();
+        let mut dm = Vec::with_capacity(n);
+        let mut mass = DMatrix::zeros(n, n);
+        for d in 0..n {
+            let seeded: Vec<Dual64> = q
+                .iter()
+                .enumerate()
+                .map(|(i, &x)| Dual64::new(x, if i == d { 1.0 } else { 0.0 }))
+                .collect();
+            let qddot = forward_dynamics(model, dual, &seeded, &qdot_dual, &u, None)
+                .map_err(&dynamics_error)?;
+            for i in 0..n {
+                f[(n + i, d)] = qddot[i].eps;
+            }
+            dm.push(dual.mass_matrix.map(|x| x.eps));
+            if d == 0 {
+                mass = dual.mass_matrix.map(|x| x.re);
+            }
+        }
+        let coriolis = DMatrix::from_fn(n, n, |i, j| {
+            0.5 * (0..n)
+                .map(|l| (dm[l][(i, j)] + dm[j][(i, l)] - dm[i][(j, l)]) * qdot[l])
+                .sum::<f64>()
+        });
+        let chol = mass.cholesky().ok_or(LawError::Singular {
+            sample: k,
+            what: "M",
+        })?;
+        let rate = chol.solve(&(coriolis * 2.0 + model.damping()));
+        f.view_mut((n, n), (n, n)).copy_from(&(-rate));
+        Ok(f)
     }
 
     /// The actuator inputs `u = ū + P v`, clamped to the tension limits, and which actuators

@@ -34,6 +34,11 @@ fn distance(a: &[DVector<f64>], b: &[DVector<f64>]) -> f64 {
 fn the_linearisation_predicts_a_small_step_to_first_order() {
     let s = load_scenario(&repo().join("scenarios/sim-2pcc.ron")).expect("scenario");
     let mut plant = twin_plant(&s);
+    // The default tolerances leave ≈ 5e-6 of integration error, the size of the miss itself.
+    plant.twin.settings.integrator = sim::Integrator::Esdirk34 {
+        rtol: 1e-9,
+        atol: 1e-11,
+    };
     let reference = s.sampled_reference(&plant.twin);
     let model = s.learning_model();
     let u0 = ilc::initial_guess(ilc::InitialGuess::ModelBased, &model, &reference).expect("u0");
@@ -61,8 +66,9 @@ fn the_linearisation_predicts_a_small_step_to_first_order() {
     eprintln!(
         "ε = 0.5: miss {miss_big:.3e} of change {change_big:.3e}; ε = 0.25: miss {miss_small:.3e} of {change_small:.3e}"
     );
-    // The frozen-Jacobian discretisation is exact to O(T) per period: ≈ 0.14 % of the change
-    // here, the same at both steps (no second-order growth at this size). 1 % bounds it.
+    // What is left besides O(ε²) is the frozen-Jacobian discretisation (O(T) per period) and
+    // F's interpolation between knots: 1 % of the change bounds both, and the relative miss
+    // must not grow as the step shrinks.
     for (miss, change) in [(miss_big, change_big), (miss_small, change_small)] {
         assert!(
             miss < 0.01 * change,
@@ -70,7 +76,7 @@ fn the_linearisation_predicts_a_small_step_to_first_order() {
         );
     }
     assert!(
-        miss_small / change_small <= 1.2 * miss_big / change_big,
+        miss_small / change_small <= 1.1 * miss_big / change_big,
         "the relative miss grows as the step shrinks: the linearisation is not first-order exact"
     );
 }
