@@ -113,7 +113,7 @@ fn experiment() -> Result<()> {
         bail!("no scenario {unknown:?}; scenarios: {}", known.join(", "));
     }
     cargo(&["build", "--release", "--quiet", "-p", "softilc"])?;
-    let bin = root().join("target/release/softilc");
+    let bin = release_binary();
     let start = std::time::Instant::now();
     // One scenario per core at a time; side by side, each child's stderr is read line by line
     // (so it prints lines, not a progress bar) and passed on whole: lines never mix.
