@@ -2,7 +2,7 @@
 //! stopping rule and the baseline (schema in `docs/scenarios.md`).
 
 use crate::robot_file::{
-    ActuationSpec, PayloadSpec, Robot, RobotFileError, RobotSpec, load_robot, one, read_ron,
+    ActuationSpec, PayloadSpec, Robot, RobotFileError, RobotSpec, load_robot, read_ron,
 };
 use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
@@ -35,9 +35,11 @@ pub struct ScenarioSpec {
     /// Initial configuration; default: the reference's start through the inverse of `h`.
     #[serde(default)]
     pub initial_q: Option<Vec<f64>>,
-    /// The learning controller.
+    /// The learning controller (default: every field at its default).
+    #[serde(default)]
     pub controller: ControllerSpec,
-    /// Algorithm 1's stopping rule.
+    /// Algorithm 1's stopping rule (default: RMS < 0.005 within 10 trials).
+    #[serde(default)]
     pub stop: StopSpec,
     /// PD baseline gains, when the case compares with PD.
     #[serde(default)]
@@ -216,26 +218,33 @@ pub enum TermsSpec {
     Direct,
 }
 
-/// The learning controller.
+/// The learning controller. Every optional field's default is the value the shipped
+/// scenarios use; the defaults, and why, are tabled once in `docs/scenarios.md`
+/// ("Controller defaults"). A controller written as `()` is the shipped law on the rig twin.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
-    /// Υ.
+    /// Υ (default `InputInverse`).
+    #[serde(default = "default_gain")]
     pub gain: GainSpec,
-    /// K_P: one value, or one per output component.
+    /// K_P: one value, or one per output component (default 15).
+    #[serde(default = "default_kp")]
     pub kp: GainValue,
-    /// K_V: one value, or one per output component.
+    /// K_V: one value, or one per output component (default 0.5).
+    #[serde(default = "default_kv")]
     pub kv: GainValue,
-    /// Weight of the acceleration term (1 = paper).
-    #[serde(default = "one")]
+    /// Weight of the acceleration term (default 0; 1 is the paper's law).
+    #[serde(default)]
     pub acceleration_weight: f64,
     /// Where `K_P e + K_V ė` enter (default ThroughGain).
     #[serde(default)]
     pub feedback_terms: Option<TermsSpec>,
-    /// u₀.
+    /// u₀ (default `ModelBased`, eq. 25).
+    #[serde(default = "default_guess")]
     pub initial_guess: GuessSpec,
-    /// Damping of the inverse in Υ, relative to its largest singular value (default 0: the
-    /// plain inverse); bounds the gain where the model is nearly singular (PCC near straight).
+    /// Damping of the inverse in Υ, relative to its largest singular value (default: the
+    /// model's, 0.3 with a Pcc or Poly segment, else 0); bounds the gain where the model is
+    /// nearly singular (PCC near straight).
     #[serde(default)]
     pub inverse_damping: Option<f64>,
     /// Zero-phase Q-filter cut-off (Hz), off by default.
@@ -251,6 +260,43 @@ pub struct ControllerSpec {
     #[serde(default)]
     pub lambda: Option<f64>,
 }
+
+impl Default for ControllerSpec {
+    /// Every field at its default (`docs/scenarios.md`, "Controller defaults").
+    fn default() -> Self {
+        Self {
+            gain: default_gain(),
+            kp: default_kp(),
+            kv: default_kv(),
+            acceleration_weight: 0.0,
+            feedback_terms: None,
+            initial_guess: default_guess(),
+            inverse_damping: None,
+            q_filter_hz: None,
+            pretension: None,
+            tension_limits: None,
+            lambda: None,
+        }
+    }
+}
+
+// Controller defaults (docs/scenarios.md, "Controller defaults"): change them there too.
+fn default_gain() -> GainSpec {
+    GainSpec::InputInverse
+}
+fn default_kp() -> GainValue {
+    GainValue::Uniform(15.0)
+}
+fn default_kv() -> GainValue {
+    GainValue::Uniform(0.5)
+}
+fn default_guess() -> GuessSpec {
+    GuessSpec::ModelBased
+}
+/// Default tendon pre-tension ū (N).
+pub const DEFAULT_PRETENSION: f64 = 1.0;
+/// Default tendon tension bounds (N).
+pub const DEFAULT_TENSION_LIMITS: (f64, f64) = (0.1, 100.0);
 
 /// A per-output value as written: `10.0`, or `[10.0, 10.0, 500.0]` (one per output component).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -328,17 +374,36 @@ pub struct VariantSpec {
     pub inverse_damping: Option<f64>,
 }
 
-/// Stopping rule.
+/// Stopping rule (defaults in `docs/scenarios.md`, "Controller defaults").
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StopSpec {
-    /// Tolerance.
+    /// Tolerance (default 0.005).
+    #[serde(default = "default_tolerance")]
     pub tolerance: f64,
     /// `Rms` (default) or `FinalError`.
     #[serde(default)]
     pub measure: Option<MeasureSpec>,
-    /// Trials at most.
+    /// Trials at most (default 10).
+    #[serde(default = "default_max_iterations")]
     pub max_iterations: usize,
+}
+
+impl Default for StopSpec {
+    fn default() -> Self {
+        Self {
+            tolerance: default_tolerance(),
+            measure: None,
+            max_iterations: default_max_iterations(),
+        }
+    }
+}
+
+fn default_tolerance() -> f64 {
+    0.005
+}
+fn default_max_iterations() -> usize {
+    10
 }
 
 /// Stop measure keyword.
@@ -786,12 +851,20 @@ impl Scenario {
     pub fn input_map(&self) -> InputMap {
         match self.robot.model.actuation() {
             Some(act @ (Actuation::TipTendons(_) | Actuation::RoutedTendons(_))) => {
-                let (min, max) = self.spec.controller.tension_limits.unwrap_or((0.1, 100.0));
+                let (min, max) = self
+                    .spec
+                    .controller
+                    .tension_limits
+                    .unwrap_or(DEFAULT_TENSION_LIMITS);
                 InputMap::Tendons {
                     p: act
                         .p_mapping()
                         .unwrap_or_else(|| DMatrix::zeros(act.inputs(), 3)),
-                    pretension: self.spec.controller.pretension.unwrap_or(1.0),
+                    pretension: self
+                        .spec
+                        .controller
+                        .pretension
+                        .unwrap_or(DEFAULT_PRETENSION),
                     limits: TensionLimits { min, max },
                 }
             }
