@@ -2,7 +2,7 @@
 
 use crate::law::{LawError, LearningLaw, LearningModel};
 use crate::metrics::{ErrorMetrics, error_metrics, tracking_error};
-use crate::plant::{PdGains, Plant, PlantError, TrialData};
+use crate::plant::{PdGains, Plant, PlantError, Shortfall, TrialData};
 use crate::qfilter::QFilter;
 use crate::reference::Reference;
 use nalgebra::DVector;
@@ -38,8 +38,12 @@ pub struct IterationReport {
     pub contraction: Option<f64>,
     /// `σ̄_j` with the true plant's gain along trial j, where the plant reports it.
     pub plant_contraction: Option<f64>,
-    /// Samples at which an actuator saturated.
+    /// Samples at which the actuator limits cost input (`TrialData::saturated_samples`).
     pub saturated_samples: usize,
+    /// Samples in trial j.
+    pub samples: usize,
+    /// What the limits cost of the requested input over trial j.
+    pub shortfall: Shortfall,
 }
 
 /// How a learning run ended.
@@ -159,6 +163,8 @@ impl Learner {
                 contraction: update.as_ref().map(|u| u.contraction),
                 plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
                 saturated_samples: trial.saturated_samples,
+                samples: trial.time.len(),
+                shortfall: trial.shortfall.clone(),
             };
             observe(&report, &trial, &input).map_err(|message| LearnError::Observer {
                 iteration: j,

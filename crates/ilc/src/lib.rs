@@ -20,6 +20,6 @@ pub use learner::{
     IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, pd_baseline,
 };
 pub use metrics::{ErrorMetrics, error_metrics, tracking_error};
-pub use plant::{PdGains, Plant, PlantError, TrialData};
+pub use plant::{PdGains, Plant, PlantError, Shortfall, TrialData};
 pub use qfilter::QFilter;
 pub use reference::Reference;

@@ -122,8 +122,10 @@ impl TendonDrive {
         (self.motor.current_for(l.min), self.motor.current_for(l.max))
     }
 
-    /// Currents (A) for `v`; returns whether every tension was within its limits.
-    pub fn currents(&self, v: &[f64], out: &mut [f64]) -> Result<bool, String> {
+    /// Currents (A) for `v`; returns what the tension limits cost of the request,
+    /// `v − W (u − ū)` ([`InputMap::shortfall`]: zero unless a limit binds and costs wrench).
+    /// The current limiter's range is the tension limits' own, so it clips nothing more.
+    pub fn currents(&self, v: &[f64], out: &mut [f64]) -> Result<DVector<f64>, String> {
         if !matches!(self.inputs, InputMap::Tendons { .. }) {
             return Err("the rig needs tendon actuation".into());
         }
@@ -135,11 +137,12 @@ impl TendonDrive {
                 self.tendons
             ));
         }
-        let saturated = self.inputs.apply(v, out);
+        self.inputs.apply(v, out);
+        let shortfall = self.inputs.shortfall(v, out);
         for o in out.iter_mut() {
             *o = self.motor.current_for(*o);
         }
-        Ok(!saturated)
+        Ok(shortfall)
     }
 }
 
@@ -180,8 +183,11 @@ pub struct Sample {
     pub q: DVector<f64>,
     /// The input applied.
     pub v: DVector<f64>,
-    /// Whether the tension request was met.
+    /// Whether the tension request was met: the limited tensions deliver the requested `v`
+    /// (to [`sim::InputMap::falls_short`]'s tolerance).
     pub met: bool,
+    /// What the tension limits cost of `v` (`v − W (u − ū)`; zero when met).
+    pub shortfall: DVector<f64>,
 }
 
 /// The real (or emulated) arm: motors, IMU, estimation, safety.
@@ -358,7 +364,8 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
                 v[i] += g.kp * (yd[i] - y[i].re) + g.kv * (yd_rate[i] - y[i].eps);
             }
         }
-        let met = self.drive.currents(v.as_slice(), &mut self.currents)?;
+        let shortfall = self.drive.currents(v.as_slice(), &mut self.currents)?;
+        let met = !InputMap::falls_short(&shortfall, v.as_slice());
         self.motors
             .command_currents(&self.currents)
             .map_err(|e| format!("motors: {e}"))?;
@@ -375,6 +382,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
             q: DVector::from_column_slice(&self.q),
             v,
             met,
+            shortfall,
         })
     }
 
@@ -473,6 +481,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
         let mut q = Vec::with_capacity(samples);
         let mut input = Vec::with_capacity(samples);
         let mut unmet = 0;
+        let mut shortfalls = Vec::with_capacity(samples);
         let mut starts = Vec::with_capacity(samples);
         let mut work = 0.0;
         let mut overruns = 0;
@@ -491,6 +500,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
                 overruns += 1;
             }
             unmet += usize::from(!sample.met);
+            shortfalls.push(sample.shortfall);
             q.push(sample.q);
             input.push(sample.v);
         }
@@ -525,6 +535,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
                 ydot,
                 input,
                 saturated_samples: unmet,
+                shortfall: ilc::Shortfall::of(&shortfalls),
                 // The rig does not know its own dynamics.
                 true_input_gain: None,
             },

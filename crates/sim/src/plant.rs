@@ -6,6 +6,13 @@ use dynamics::{Model, Payload};
 use kinematics::{Chain, CoordinateMap, OutputMap, Parametrization, Real};
 use nalgebra::{DMatrix, DVector, Vector3};
 
+/// A sample is saturated when the tensions miss the requested wrench by more than this,
+/// relative to `1 + ‖v‖` (so an absolute floor of 10⁻⁹ N or N·m for small requests). Unclamped
+/// tensions `ū + P v` deliver `v` to rounding, ~10⁻¹⁵ relative (`cond(W) ≈ 30` on the rig
+/// twin): 10⁻⁹ leaves six orders of margin, and a shortfall below it is nothing physical (the
+/// rig's motors resolve ~0.05 N). The same test as `actuation`'s tension distribution uses.
+pub const SHORTFALL_TOLERANCE: f64 = 1e-9;
+
 /// How the controller's input `v` becomes actuator inputs `u`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum InputMap {
@@ -33,7 +40,8 @@ impl InputMap {
         }
     }
 
-    /// Writes `u(v)` into `u` and returns whether any actuator was saturated.
+    /// Writes `u(v)` into `u` and returns whether any tension was clamped to a limit (which
+    /// need not cost wrench: see [`InputMap::shortfall`]).
     pub fn apply<T: Real>(&self, v: &[T], u: &mut [T]) -> bool {
         match self {
             InputMap::Direct => {
@@ -64,6 +72,40 @@ impl InputMap {
                 saturated
             }
         }
+    }
+
+    /// The wrench map `W` (p × m) whose pseudo-inverse is `P` (`W = P⁺ = (PᵀP)⁻¹Pᵀ`, so
+    /// `W P = I`): the wrench `[τx, τy, fz]` that tensions `u` deliver is `W u`. `None` for
+    /// direct actuation (and for a `P` without full column rank).
+    pub fn wrench_map(&self) -> Option<DMatrix<f64>> {
+        match self {
+            InputMap::Direct => None,
+            InputMap::Tendons { p, .. } => (p.transpose() * p)
+                .try_inverse()
+                .map(|inv| inv * p.transpose()),
+        }
+    }
+
+    /// What the applied actuator inputs `u` fall short of the requested `v` by:
+    /// `v − W (u − ū 1)` (N·m, N·m, N for tendons), i.e. the part of the request the tension
+    /// limits cost. Zero wherever no limit is active (`W P = I`), and always zero for direct
+    /// actuation, which never saturates.
+    pub fn shortfall(&self, v: &[f64], u: &[f64]) -> DVector<f64> {
+        let requested = DVector::from_column_slice(v);
+        match (self, self.wrench_map()) {
+            (InputMap::Tendons { pretension, .. }, Some(w)) if w.ncols() == u.len() => {
+                let above = DVector::from_iterator(u.len(), u.iter().map(|&x| x - pretension));
+                requested - w * above
+            }
+            _ => requested * 0.0,
+        }
+    }
+
+    /// Whether a `shortfall` of request `v` is a real one, more than rounding:
+    /// `‖shortfall‖ > SHORTFALL_TOLERANCE · (1 + ‖v‖)` (see [`SHORTFALL_TOLERANCE`]).
+    pub fn falls_short(shortfall: &DVector<f64>, v: &[f64]) -> bool {
+        let size = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        shortfall.norm() > SHORTFALL_TOLERANCE * (1.0 + size)
     }
 
     /// The actuator inputs for `v = 0`, the pre-tension `ū 1` (zero for direct actuation).
@@ -278,5 +320,97 @@ impl Twin {
             .filter(|&i| chain.segments()[i].parametrization() == Parametrization::Pcc)
             .map(|i| (i, chain.coordinates(i).start + 1))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rig twin's tendons: four at ρ = 5 cm, 0°, 90°, 180°, 270°, so `W` has columns
+    /// `[−ρ sin β, ρ cos β, −1]` and `P = W⁺` is written out by hand.
+    fn rig_tendons(max: f64) -> InputMap {
+        let r = 0.05;
+        let k = 1.0 / (2.0 * r);
+        #[rustfmt::skip]
+        let p = DMatrix::from_row_slice(4, 3, &[
+            0.0, k, -0.25,
+            -k, 0.0, -0.25,
+            0.0, -k, -0.25,
+            k, 0.0, -0.25,
+        ]);
+        InputMap::Tendons {
+            p,
+            pretension: 1.0,
+            limits: TensionLimits { min: 0.1, max },
+        }
+    }
+
+    #[test]
+    fn the_wrench_map_inverts_p() {
+        let map = rig_tendons(100.0);
+        let w = map.wrench_map().expect("tendons");
+        let r = 0.05;
+        #[rustfmt::skip]
+        let expected = DMatrix::from_row_slice(3, 4, &[
+            0.0, -r, 0.0, r,
+            r, 0.0, -r, 0.0,
+            -1.0, -1.0, -1.0, -1.0,
+        ]);
+        assert!((&w - expected).norm() < 1e-12, "{w}");
+        assert!((w * map.gain(4) - DMatrix::identity(3, 3)).norm() < 1e-12);
+        assert!(InputMap::Direct.wrench_map().is_none());
+    }
+
+    #[test]
+    fn a_tendon_resting_at_its_limit_costs_nothing() {
+        // τy = 0.09 N·m takes tendon 3 (180°) from ū = 1 N down to 1 − 0.09/0.1 = 0.1 N, the
+        // lower limit; 1e-15 more puts it a hair below, so the clamp acts (by ~1e-14 N).
+        let map = rig_tendons(100.0);
+        let v = [0.0, 0.09 + 1e-15, 0.0];
+        let mut u = [0.0; 4];
+        assert!(map.apply(&v, &mut u), "the clamp acts");
+        assert_eq!(u[2], 0.1);
+        let s = map.shortfall(&v, &u);
+        assert!(s.norm() < 1e-12, "{s}");
+        assert!(!InputMap::falls_short(&s, &v));
+        // Well inside the limits: nothing either.
+        let v = [0.01, -0.02, -3.0];
+        map.apply(&v, &mut u);
+        assert!(!InputMap::falls_short(&map.shortfall(&v, &u), &v));
+    }
+
+    #[test]
+    fn a_request_beyond_the_limits_falls_short_by_what_the_clamp_removed() {
+        let map = rig_tendons(100.0);
+        let mut u = [0.0; 4];
+        // fz = −440 N asks 1 + 110 = 111 N of every tendon; each gets 100, so the delivered
+        // W (u − ū) = [0, 0, −4 · 99] and the shortfall is [0, 0, −440 + 396] = [0, 0, −44].
+        let v = [0.0, 0.0, -440.0];
+        map.apply(&v, &mut u);
+        assert_eq!(u, [100.0; 4]);
+        let s = map.shortfall(&v, &u);
+        assert!((s - DVector::from_column_slice(&[0.0, 0.0, -44.0])).norm() < 1e-9);
+        assert!(InputMap::falls_short(&map.shortfall(&v, &u), &v));
+        // τx = 20 N·m asks ±200 N of tendons 2 and 4: u = [1, 0.1, 1, 100], so
+        // u − ū = [0, −0.9, 0, 99], W (u − ū) = [0.05 · 99.9, 0, −98.1] and the shortfall is
+        // [20 − 4.995, 0, 98.1].
+        let v = [20.0, 0.0, 0.0];
+        map.apply(&v, &mut u);
+        assert_eq!(u, [1.0, 0.1, 1.0, 100.0]);
+        let s = map.shortfall(&v, &u);
+        let expected = DVector::from_column_slice(&[15.005, 0.0, 98.1]);
+        assert!((&s - &expected).norm() < 1e-9, "{s}");
+        assert!(InputMap::falls_short(&s, &v));
+    }
+
+    #[test]
+    fn direct_actuation_never_falls_short() {
+        let v = [1e6, -1e6, 3.0];
+        let mut u = [0.0; 3];
+        assert!(!InputMap::Direct.apply(&v, &mut u));
+        let s = InputMap::Direct.shortfall(&v, &u);
+        assert_eq!(s.norm(), 0.0);
+        assert!(!InputMap::falls_short(&s, &v));
     }
 }

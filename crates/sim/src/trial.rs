@@ -6,7 +6,7 @@
 //! never fall inside a step. PD feedback (the baseline) acts in continuous time on the true
 //! output. Hit windows and actuator noise change at sample times only.
 
-use crate::plant::{Integrator, Twin};
+use crate::plant::{InputMap, Integrator, Twin};
 use crate::trajectory::Trajectory;
 use diffsol::{NalgebraLU, NalgebraMat, OdeBuilder, OdeSolverMethod, OdeSolverStopReason, Vector};
 use dynamics::{Data, DynamicsError, TipWrench, forward_dynamics_forced};
@@ -61,8 +61,13 @@ pub struct TrialRecord {
     pub v: Vec<DVector<f64>>,
     /// Actuator inputs actually applied (after saturation).
     pub u: Vec<DVector<f64>>,
-    /// Whether any actuator was saturated at the sample.
+    /// Whether the tension limits cost wrench at the sample: the applied `u` misses the
+    /// requested `v` by more than rounding ([`crate::InputMap::falls_short`]); a tendon that
+    /// merely rests at a limit is not saturation. Never for direct actuation.
     pub saturated: Vec<bool>,
+    /// `v − W (u − ū)` at the sample: what the tension limits cost of the requested `v`
+    /// (N·m, N·m, N; zero without saturation and for direct actuation).
+    pub shortfall: Vec<DVector<f64>>,
     /// Solver statistics.
     pub stats: SolverStats,
 }
@@ -414,6 +419,7 @@ impl<'a, 'r> Recorder<'a, 'r> {
                 v: Vec::with_capacity(samples),
                 u: Vec::with_capacity(samples),
                 saturated: Vec::with_capacity(samples),
+                shortfall: Vec::with_capacity(samples),
                 stats: SolverStats::default(),
             },
         }
@@ -474,7 +480,9 @@ impl<'a, 'r> Recorder<'a, 'r> {
             }
         }
         let (mut v, mut u) = (Vec::new(), Vec::new());
-        let saturated = self.rhs.inputs(time, q, qdot, &mut v, &mut u);
+        self.rhs.inputs(time, q, qdot, &mut v, &mut u);
+        let shortfall = self.twin.inputs.shortfall(&v, &u);
+        let saturated = InputMap::falls_short(&shortfall, &v);
         let r = &mut self.record;
         r.time.push(time);
         r.q.push(DVector::from_iterator(
@@ -495,6 +503,7 @@ impl<'a, 'r> Recorder<'a, 'r> {
         r.v.push(DVector::from_vec(v));
         r.u.push(DVector::from_vec(u));
         r.saturated.push(saturated);
+        r.shortfall.push(shortfall);
         Ok(())
     }
 

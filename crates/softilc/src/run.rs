@@ -36,8 +36,33 @@ pub struct IterationSummary {
     /// `σ̄_j` with the true plant's gain along the measured trial (`null` on the last trial
     /// and on hardware, whose dynamics are unknown).
     pub sigma_true_plant: Option<f64>,
-    /// Samples with a saturated actuator.
+    /// Samples at which the actuator limits cost input: the limited tensions deliver less (or
+    /// other) than the requested `v` (a tendon merely resting at a limit does not count).
     pub saturated_samples: usize,
+    /// `max_t ‖v − W (u − ū)‖` over the trial: what the limits cost at worst (N·m and N for
+    /// tendons; 0 for direct actuation).
+    pub shortfall_max: f64,
+    /// `sqrt(mean_t ‖v − W (u − ū)‖²)` over the trial.
+    pub shortfall_rms: f64,
+    /// `max_t |v_i − (W (u − ū))_i|` per input component (`τx`, `τy`, `fz` for tendons).
+    pub shortfall_max_component: Vec<f64>,
+}
+
+/// A last trial with a wrench shortfall on more than this fraction of its samples means the
+/// limits, not the learning, decide the result: the run says "reference out of reach".
+pub const OUT_OF_REACH_FRACTION: f64 = 0.05;
+
+/// The one line a run prints (and `summary.json` holds as `out_of_reach`) when its last trial
+/// still fell short of the requested input on more than [`OUT_OF_REACH_FRACTION`] of the
+/// samples and the run did not reach its tolerance; `None` otherwise.
+pub fn out_of_reach(last: &IterationReport, samples: usize, converged: bool) -> Option<String> {
+    let k = last.saturated_samples;
+    (!converged && samples > 0 && k as f64 > OUT_OF_REACH_FRACTION * samples as f64).then(|| {
+        format!(
+            "reference out of reach: tendons fall short of the requested wrench by up to {:.3} N·m/N on {k} of {samples} samples in the last trial",
+            last.shortfall.max
+        )
+    })
 }
 
 /// One controller's learning run.
@@ -57,6 +82,8 @@ pub struct RunSummary {
     pub per_iteration: Vec<IterationSummary>,
     /// Why the run stopped early, if it did (diverged, trial failed).
     pub error: Option<String>,
+    /// [`out_of_reach`]'s line, when the tension limits decided the result.
+    pub out_of_reach: Option<String>,
     /// The RMS column of `per_iteration`, for the figures.
     #[serde(skip)]
     pub rms: Vec<f64>,
@@ -99,6 +126,8 @@ pub struct Summary {
     pub iterations: usize,
     /// Its per-iteration figures.
     pub per_iteration: Vec<IterationSummary>,
+    /// Its [`out_of_reach`] line, when the tension limits decided its result.
+    pub out_of_reach: Option<String>,
     /// Every controller run (the scenario's and its variants).
     pub runs: Vec<RunSummary>,
     /// PD baseline, where the scenario has one.
@@ -235,6 +264,9 @@ fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummar
             .plant_contraction
             .or(report.contraction.filter(|_| plant_is_model)),
         saturated_samples: report.saturated_samples,
+        shortfall_max: report.shortfall.max,
+        shortfall_rms: report.shortfall.rms,
+        shortfall_max_component: report.shortfall.max_component.clone(),
     }
 }
 
@@ -559,7 +591,9 @@ impl RunContext<'_> {
             &name,
             self.scenario.stop_rule().max_iterations.max(1),
         );
+        let mut last_report: Option<IterationReport> = None;
         let result = learner.run(plant, u0, |report, trial, input| {
+            last_report = Some(report.clone());
             let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
             write_trace(&path, self.reference, trial, input).map_err(|e| format!("{e:#}"))?;
             {
@@ -606,6 +640,13 @@ impl RunContext<'_> {
         if let Err(e) = &result {
             progress.note(format!("{scenario_name:>16} {name:<16} stopped: {e}"));
         }
+        let converged = result.as_ref().is_ok_and(|o| o.converged);
+        let unreachable = last_report
+            .as_ref()
+            .and_then(|r| out_of_reach(r, r.samples, converged));
+        if let Some(line) = &unreachable {
+            progress.note(format!("{scenario_name:>16} {name:<16} {line}"));
+        }
         let curves = {
             let mut state = self.lock();
             let summary = &mut state.summary;
@@ -613,8 +654,10 @@ impl RunContext<'_> {
                 Ok(outcome) => summary.runs[index].converged = outcome.converged,
                 Err(e) => summary.runs[index].error = Some(e.to_string()),
             }
+            summary.runs[index].out_of_reach = unreachable;
             if index == 0 {
                 summary.converged = summary.runs[0].converged;
+                summary.out_of_reach = summary.runs[0].out_of_reach.clone();
             }
             self.save(summary)?;
             RmsCurves::of(summary)
@@ -700,6 +743,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         converged: false,
         iterations: 0,
         per_iteration: Vec::new(),
+        out_of_reach: None,
         runs: controllers
             .iter()
             .map(|c| RunSummary {
@@ -710,6 +754,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
                 iterations: 0,
                 per_iteration: Vec::new(),
                 error: None,
+                out_of_reach: None,
                 rms: Vec::new(),
             })
             .collect(),

@@ -40,6 +40,7 @@ impl Plant for TwinPlant {
         Ok(TrialData {
             true_input_gain: gains,
             saturated_samples: r.saturated.iter().filter(|&&s| s).count(),
+            shortfall: ilc::Shortfall::of(&r.shortfall),
             time: r.time,
             q: r.q,
             qdot: r.qdot,
