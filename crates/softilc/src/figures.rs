@@ -113,14 +113,104 @@ pub fn tracking_figure(
 }
 
 /// A sequence of backbone shapes, each a polyline of 3D points in the base frame (metres) at the time
-/// (seconds) it is paired with, drawn like a paper's snapshots: two side-by-side projections, x–z and y–z,
-/// at one and the same equal scale (so shapes are not distorted), colour running from light to dark with
-/// time, the base drawn at the origin, and a legend naming the times (at most 12 of them, evenly picked).
+/// (seconds) it is paired with, drawn like a paper's snapshots: two side-by-side projections at one and
+/// the same equal scale (so shapes are not distorted), colour running from light to dark with time, the
+/// base drawn at the origin, and a legend naming the times (at most 12 of them, evenly picked).
+///
+/// `gravity` (base frame, as the robot file gives it) decides the projection ([`PageAxes::for_gravity`]):
+/// page up is `−ĝ`, so a hanging arm hangs and a standing one stands; the two views are the planes
+/// through `−ĝ` and the base x and y axes (x–z and y–z for gravity along ±z, the vertical axis
+/// labelled `z` or `−z`).
 ///
 /// Non-finite points are left out (the polyline breaks there). Writes `<stem>.png` (900×600 px) and
 /// `<stem>.svg`.
-pub fn backbone_figure(stem: &Path, title: &str, shapes: &[(f64, Vec<[f64; 3]>)]) -> Result<()> {
-    render(stem, &BackboneFigure { title, shapes })
+pub fn backbone_figure(
+    stem: &Path,
+    title: &str,
+    shapes: &[(f64, Vec<[f64; 3]>)],
+    gravity: [f64; 3],
+) -> Result<()> {
+    render(
+        stem,
+        &BackboneFigure {
+            title,
+            shapes,
+            axes: PageAxes::for_gravity(gravity),
+        },
+    )
+}
+
+/// How the backbone figure lays the base frame on the page: unit vectors in the base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PageAxes {
+    /// The horizontal axis of the first and of the second view.
+    pub across: [[f64; 3]; 2],
+    /// Page up in both views: `−ĝ` (the base z axis without gravity).
+    pub up: [f64; 3],
+}
+
+impl PageAxes {
+    /// Page up `−ĝ`; the horizontal axes are the base x and y axes made orthogonal to it (Gram–Schmidt;
+    /// the base z axis replaces one that is parallel to gravity). For `g = (0, 0, −9.81)` this is
+    /// x, y across and z up; for a hanging robot, `g = (0, 0, 9.81)`, x, y across and −z up.
+    pub fn for_gravity(gravity: [f64; 3]) -> Self {
+        let norm = |v: [f64; 3]| dot(v, v).sqrt();
+        let scaled = |v: [f64; 3], k: f64| [v[0] * k, v[1] * k, v[2] * k];
+        let g = norm(gravity);
+        let up = if g.is_finite() && g > 0.0 {
+            scaled(gravity, -1.0 / g)
+        } else {
+            [0.0, 0.0, 1.0]
+        };
+        // v minus its parts along `basis`, normalised; `None` when (nearly) in their span.
+        let orthogonal = |v: [f64; 3], basis: &[[f64; 3]]| {
+            let mut w = v;
+            for b in basis {
+                let k = dot(w, *b);
+                w = [w[0] - k * b[0], w[1] - k * b[1], w[2] - k * b[2]];
+            }
+            let n = norm(w);
+            (n > 1e-6).then(|| scaled(w, 1.0 / n))
+        };
+        let candidates = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let mut across = Vec::with_capacity(2);
+        for c in candidates {
+            let mut basis = vec![up];
+            basis.extend(across.iter().copied());
+            if across.len() < 2
+                && let Some(a) = orthogonal(c, &basis)
+            {
+                across.push(a);
+            }
+        }
+        PageAxes {
+            across: [across[0], across[1]],
+            up,
+        }
+    }
+
+    /// `p` (base frame) on the page of view `view` (0 or 1): (horizontal, up), metres.
+    pub fn project(&self, view: usize, p: [f64; 3]) -> (f64, f64) {
+        (dot(self.across[view.min(1)], p), dot(self.up, p))
+    }
+
+    /// The axis's name: `x`, `−z`, … for a base axis, else its components.
+    fn name(axis: [f64; 3]) -> String {
+        for (i, n) in ["x", "y", "z"].iter().enumerate() {
+            if (axis[i].abs() - 1.0).abs() < 1e-9 {
+                return if axis[i] > 0.0 {
+                    (*n).to_owned()
+                } else {
+                    format!("\u{2212}{n}")
+                };
+            }
+        }
+        format!("({:.2}, {:.2}, {:.2})·p", axis[0], axis[1], axis[2])
+    }
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -1176,6 +1266,7 @@ impl Figure for TrackingFigure<'_> {
 struct BackboneFigure<'a> {
     title: &'a str,
     shapes: &'a [(f64, Vec<[f64; 3]>)],
+    axes: PageAxes,
 }
 
 const LIGHT: (f64, f64, f64) = (158.0, 202.0, 225.0);
@@ -1263,11 +1354,27 @@ impl Figure for BackboneFigure<'_> {
             })
         };
 
+        // Every point on the page: (across in view 0, across in view 1, up).
+        let axes = self.axes;
+        let page: Vec<Vec<[f64; 3]>> = self
+            .shapes
+            .iter()
+            .map(|(_, s)| {
+                s.iter()
+                    .map(|&p| {
+                        [
+                            dot(axes.across[0], p),
+                            dot(axes.across[1], p),
+                            dot(axes.up, p),
+                        ]
+                    })
+                    .collect()
+            })
+            .collect();
         // One scale (metres per pixel) for both views and both axes; the base (origin) is always in view.
         let usable_points = || {
-            self.shapes
-                .iter()
-                .flat_map(|(_, s)| s.iter())
+            page.iter()
+                .flat_map(|s| s.iter())
                 .filter(|p| p.iter().all(|v| usable(*v)))
         };
         let centre_span = |axis: usize| {
@@ -1298,33 +1405,47 @@ impl Figure for BackboneFigure<'_> {
             0.0,
         );
 
-        for ((caption, rest), (axis, x_desc, name)) in views
-            .iter()
-            .zip([(0, "x (m)", "x–z view"), (1, "y (m)", "y–z view")])
-        {
+        let up_name = PageAxes::name(axes.up);
+        let y_desc = format!("{up_name} (m)");
+        // The base plate on the side away from the arm: under a standing one, over a hanging one.
+        let plate = if axes.up[2] < 0.0 {
+            [(-14, -5), (14, 0)]
+        } else {
+            [(-14, 0), (14, 5)]
+        };
+        for (axis, (caption, rest)) in views.iter().enumerate() {
+            let across_name = PageAxes::name(axes.across[axis]);
+            let x_desc = format!("{across_name} (m)");
+            let name = if across_name.chars().count() <= 2 && up_name.chars().count() <= 2 {
+                format!(
+                    "{across_name}–{} view",
+                    up_name.trim_start_matches('\u{2212}')
+                )
+            } else {
+                format!("view {}", axis + 1)
+            };
             let (w, h) = caption.dim_in_pixel();
             let style = font(19.0).pos(Pos::new(HPos::Center, VPos::Center));
-            caption.draw_text(name, &style, (w as i32 / 2, h as i32 / 2))?;
+            caption.draw_text(&name, &style, (w as i32 / 2, h as i32 / 2))?;
             let c = spans[axis].0;
             let x = Axis::new((c - 0.5 * scale * pw, c + 0.5 * scale * pw), 5.0, 0.0);
             let mut chart = panel_builder(rest).build_cartesian_2d(x.clone(), z.clone())?;
             chart
                 .configure_mesh()
                 .x_desc(x_desc)
-                .y_desc("z (m)")
+                .y_desc(&y_desc)
                 .label_style(font(17.0))
                 .axis_desc_style(font(20.0))
                 .bold_line_style(BLACK.mix(0.12))
                 .light_line_style(TRANSPARENT)
                 .draw()?;
             // The base: a plate at the origin, under the shapes.
-            chart
-                .draw_series([EmptyElement::at((0.0, 0.0))
-                    + Rectangle::new([(-14, 0), (14, 5)], BLACK.filled())])?;
+            chart.draw_series([
+                EmptyElement::at((0.0, 0.0)) + Rectangle::new(plate, BLACK.filled())
+            ])?;
             for (rank, &i) in order.iter().enumerate() {
                 let color = color_of(rank);
-                let projected = self.shapes[i]
-                    .1
+                let projected = page[i]
                     .iter()
                     .map(|p| p.iter().all(|v| usable(*v)).then_some((p[axis], p[2])));
                 let lines = runs(projected);
@@ -1365,6 +1486,52 @@ impl Figure for BackboneFigure<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn page_up_is_against_gravity() {
+        // The rig hangs: gravity along +z of the base frame, the straight arm along +z.
+        let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/robots");
+        for file in ["rig-delta-pcc.ron", "rig-pcc.ron", "two-pcc-upright.ron"] {
+            let robot = crate::load_robot(&robots.join(file)).expect("robot");
+            let g = robot.model.gravity();
+            let axes = PageAxes::for_gravity([g.x, g.y, g.z]);
+            let n = robot.model.dof();
+            // Slightly bent (a PCC model is singular when straight), both views.
+            let q: Vec<f64> = (0..n)
+                .map(|i| if i % 3 == 1 { 0.05 } else { 0.01 })
+                .collect();
+            let backbone = robot.model.chain().backbone(&q, 10);
+            let tip = backbone.last().expect("points");
+            let tip = [tip.x, tip.y, tip.z];
+            for view in 0..2 {
+                let (_, base_up) = axes.project(view, [0.0; 3]);
+                let (_, tip_up) = axes.project(view, tip);
+                let hanging = g.z > 0.0;
+                assert_eq!(tip_up < base_up - 0.05, hanging, "{file}: view {view}");
+                assert_eq!(tip_up > base_up + 0.05, !hanging, "{file}: view {view}");
+            }
+        }
+        // Orthonormal for any gravity, including one along a base axis and none at all.
+        for g in [
+            [0.0, 0.0, 9.81],
+            [9.81, 0.0, 0.0],
+            [1.0, -2.0, 3.0],
+            [0.0; 3],
+        ] {
+            let a = PageAxes::for_gravity(g);
+            let v = [a.across[0], a.across[1], a.up];
+            for i in 0..3 {
+                for j in 0..3 {
+                    let expected = if i == j { 1.0 } else { 0.0 };
+                    assert!((dot(v[i], v[j]) - expected).abs() < 1e-12, "{g:?}");
+                }
+            }
+        }
+        let hanging = PageAxes::for_gravity([0.0, 0.0, 9.81]);
+        assert_eq!(hanging.up, [0.0, 0.0, -1.0]);
+        assert_eq!(hanging.across, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        assert_eq!(PageAxes::name(hanging.up), "\u{2212}z");
+    }
 
     #[test]
     fn ticks_are_round_and_inside() {

@@ -472,10 +472,12 @@ fn draw_last_trial(
             (last.time[k], points)
         })
         .collect();
+    let g = scenario.robot.model.gravity();
     figures::backbone_figure(
         &dir.join("backbone"),
         &format!("{name}: backbone, last iteration"),
         &shapes,
+        [g.x, g.y, g.z],
     )
 }
 

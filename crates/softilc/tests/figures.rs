@@ -5,6 +5,9 @@
 use softilc::figures::{RmsSeries, backbone_figure, rms_figure, tracking_figure};
 use std::path::{Path, PathBuf};
 
+/// Gravity of a standing robot (base frame): the page's up is the base z axis.
+const UPRIGHT: [f64; 3] = [0.0, 0.0, -9.81];
+
 /// A fresh, empty directory under the system temp dir, unique to this process and test.
 fn out_dir(test: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("softilc-figures-{}-{test}", std::process::id()));
@@ -271,7 +274,7 @@ fn tracking_figure_has_one_panel_per_component() {
 fn backbone_figure_draws_both_views_at_equal_scale() {
     let dir = out_dir("backbone");
     let stem = dir.join("backbone");
-    backbone_figure(&stem, "Snapshots", &shapes(5, 30)).expect("backbone figure");
+    backbone_figure(&stem, "Snapshots", &shapes(5, 30), UPRIGHT).expect("backbone figure");
     let (pixels, svg) = read_figure(&stem, 900, 600);
     assert!(
         count_colour(&pixels, [8, 48, 107]) > 100,
@@ -298,7 +301,7 @@ fn backbone_figure_draws_both_views_at_equal_scale() {
     // as it is tall in pixels, whatever the panel's proportions.
     let stem = dir.join("aspect");
     let l_shape = vec![[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.1, 0.0, 0.05]];
-    backbone_figure(&stem, "Aspect", &[(1.0, l_shape)]).expect("backbone figure");
+    backbone_figure(&stem, "Aspect", &[(1.0, l_shape)], UPRIGHT).expect("backbone figure");
     let (_, svg) = read_figure(&stem, 900, 600);
     let line = svg
         .lines()
@@ -424,7 +427,7 @@ fn odd_data_gives_valid_files() {
     assert!(svg.contains("φ (rad)") && svg.contains("y2") && svg.contains("y3"));
 
     // Backbones: none, empty shapes, NaN points and times, all at the origin.
-    backbone_figure(&dir.join("backbone-none"), "none", &[]).expect("no shapes");
+    backbone_figure(&dir.join("backbone-none"), "none", &[], UPRIGHT).expect("no shapes");
     read_figure(&dir.join("backbone-none"), 900, 600);
     let odd = vec![
         (
@@ -435,16 +438,55 @@ fn odd_data_gives_valid_files() {
         (0.25, vec![[0.0; 3]; 4]),
         (1.0, vec![[f64::INFINITY, 0.0, 0.0]]),
     ];
-    backbone_figure(&dir.join("backbone-odd"), "odd", &odd).expect("odd shapes");
+    backbone_figure(&dir.join("backbone-odd"), "odd", &odd, UPRIGHT).expect("odd shapes");
     let (_, svg) = read_figure(&dir.join("backbone-odd"), 900, 600);
     assert!(svg.contains("t = ?") && svg.contains("t = 0.25 s"));
     backbone_figure(
         &dir.join("backbone-origin"),
         "origin",
         &[(0.0, vec![[0.0; 3]; 3])],
+        UPRIGHT,
     )
     .expect("all at the origin");
     read_figure(&dir.join("backbone-origin"), 900, 600);
+    clean(&dir);
+}
+
+#[test]
+fn a_hanging_robot_is_drawn_hanging() {
+    // Gravity along +z of the base (the rig): page up is −z, so a straight arm along +z is drawn
+    // below its base, and the vertical axis says so.
+    let dir = out_dir("hanging");
+    let stem = dir.join("backbone");
+    let straight = vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.05], [0.01, 0.0, 0.098]];
+    backbone_figure(&stem, "Hanging", &[(0.0, straight)], [0.0, 0.0, 9.81]).expect("figure");
+    let (_, svg) = read_figure(&stem, 900, 600);
+    assert!(
+        svg.contains("\u{2212}z (m)") && svg.contains("x–z view"),
+        "labels"
+    );
+    let line = svg
+        .lines()
+        .find(|l| l.starts_with("<polyline") && l.contains("stroke=\"#08306B\""))
+        .expect("the shape's polyline in the SVG");
+    let ys: Vec<f64> = line
+        .split("points=\"")
+        .nth(1)
+        .expect("a points attribute")
+        .split('"')
+        .next()
+        .expect("points")
+        .split_whitespace()
+        .map(|xy| {
+            xy.split(',')
+                .nth(1)
+                .expect("x,y")
+                .parse()
+                .expect("a number")
+        })
+        .collect();
+    // SVG y grows down the page: the tip (last point) is lower than the base (first).
+    assert!(ys[ys.len() - 1] > ys[0] + 50.0, "{ys:?}");
     clean(&dir);
 }
 
@@ -459,7 +501,7 @@ fn unwritable_path_is_an_error_naming_the_file() {
     let errors = [
         rms_figure(&stem, "t", &[], None, None).expect_err("cannot write under a file"),
         tracking_figure(&stem, "t", &[], &[], &[], &[]).expect_err("cannot write under a file"),
-        backbone_figure(&stem, "t", &[]).expect_err("cannot write under a file"),
+        backbone_figure(&stem, "t", &[], UPRIGHT).expect_err("cannot write under a file"),
     ];
     for err in errors {
         let message = format!("{err:#}");
