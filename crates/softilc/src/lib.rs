@@ -32,8 +32,9 @@ pub use hardware_run::{
 pub use report::{EnergyReport, ModelReport, ReportError, evaluate};
 pub use robot_file::{Robot, RobotFileError, RobotSpec, coordinate_names, load_robot, parse_robot};
 pub use run::{
-    BaselineSummary, IterationSummary, RunOptions, RunSummary, SpeedPoint, SpeedSeriesSummary,
-    Summary, run_scenario, run_speed_series,
+    BaselineSummary, IterationSummary, OUT_OF_REACH_FRACTION, RunOptions, RunSummary, SpeedPoint,
+    SpeedSeriesSummary, Summary, out_of_reach, reference_beyond_limits, run_scenario,
+    run_speed_series,
 };
 pub use scenario::{Scenario, ScenarioError, ScenarioSpec, load_scenario};
 pub use sweep::{

@@ -52,17 +52,62 @@ pub struct IterationSummary {
 /// limits, not the learning, decide the result: the run says "reference out of reach".
 pub const OUT_OF_REACH_FRACTION: f64 = 0.05;
 
-/// The one line a run prints (and `summary.json` holds as `out_of_reach`) when its last trial
-/// still fell short of the requested input on more than [`OUT_OF_REACH_FRACTION`] of the
-/// samples and the run did not reach its tolerance; `None` otherwise.
-pub fn out_of_reach(last: &IterationReport, samples: usize, converged: bool) -> Option<String> {
+/// The one line a run prints (and `summary.json` holds as `out_of_reach`) when the tension
+/// limits, not the learning, decided it: the run did not reach its tolerance, its last trial
+/// (of `samples`) still fell short of the requested input on more than
+/// [`OUT_OF_REACH_FRACTION`] of the samples, and so does the wrench the model needs along the
+/// reference (`reference_beyond`: samples where eq. 25's wrench is beyond any tensions within
+/// the limits, [`reference_beyond_limits`]). A converged run never gets the line; a law that
+/// diverges on such a reference does (its requests grow without bound). `None` otherwise.
+pub fn out_of_reach(
+    last: &IterationReport,
+    samples: usize,
+    converged: bool,
+    reference_beyond: usize,
+) -> Option<String> {
     let k = last.saturated_samples;
-    (!converged && samples > 0 && k as f64 > OUT_OF_REACH_FRACTION * samples as f64).then(|| {
+    let many = |count: usize| count as f64 > OUT_OF_REACH_FRACTION * samples as f64;
+    (!converged && samples > 0 && many(k) && many(reference_beyond)).then(|| {
         format!(
             "reference out of reach: tendons fall short of the requested wrench by up to {:.3} N·m/N on {k} of {samples} samples in the last trial",
             last.shortfall.max
         )
     })
+}
+
+/// Samples of `reference` at which the wrench the learning model needs to follow it (eq. 25's
+/// `v₀`, plus the pre-tension's `W ū 1`) is beyond every tension distribution within the
+/// scenario's limits (`actuation`'s bounded QP); 0 for direct actuation, or when the model
+/// cannot give `v₀`.
+pub fn reference_beyond_limits(
+    scenario: &Scenario,
+    model: &ilc::LearningModel,
+    reference: &Reference,
+) -> usize {
+    let sim::InputMap::Tendons {
+        pretension, limits, ..
+    } = scenario.input_map()
+    else {
+        return 0;
+    };
+    let (Some(actuation), Some(w)) = (
+        scenario.robot.model.actuation(),
+        scenario.input_map().wrench_map(),
+    ) else {
+        return 0;
+    };
+    let Ok(v0) = initial_guess(ilc::InitialGuess::ModelBased, model, reference) else {
+        return 0;
+    };
+    let offset = &w * DVector::from_element(w.ncols(), pretension);
+    v0.iter()
+        .filter(|v| {
+            let wrench = *v + &offset;
+            actuation
+                .distribute(wrench.as_slice(), limits)
+                .is_ok_and(|d| d.saturated())
+        })
+        .count()
 }
 
 /// One controller's learning run.
@@ -497,6 +542,8 @@ struct RunContext<'a> {
     drawing: &'a Mutex<()>,
     /// The hardware figures to put in the summary after every trial.
     rig: Option<&'a (dyn Fn() -> RigSummary + Sync)>,
+    /// [`reference_beyond_limits`] of the reference.
+    reference_beyond: usize,
 }
 
 /// The summary being written and what the figures need, behind one lock.
@@ -645,7 +692,7 @@ impl RunContext<'_> {
         let converged = result.as_ref().is_ok_and(|o| o.converged);
         let unreachable = last_report
             .as_ref()
-            .and_then(|r| out_of_reach(r, r.samples, converged));
+            .and_then(|r| out_of_reach(r, r.samples, converged, self.reference_beyond));
         if let Some(line) = &unreachable {
             progress.note(format!("{scenario_name:>16} {name:<16} {line}"));
         }
@@ -817,6 +864,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         state: &state,
         drawing: &Mutex::new(()),
         rig: on_hardware.then_some(&snapshot as &(dyn Fn() -> RigSummary + Sync)),
+        reference_beyond: reference_beyond_limits(scenario, &model, &reference),
     };
     context.save(&context.lock().summary)?;
     let bound = |setup: &ControllerSetup| match setup.law.gain {

@@ -80,6 +80,10 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
     let sigma = first["sigma"].as_f64().expect("σ̄ of the first update");
     assert!(sigma <= 1.0 + 1e-12, "σ̄ = {sigma}");
     assert_eq!(summary["converged"], true, "{summary}");
+    assert!(
+        summary["out_of_reach"].is_null(),
+        "a converged run is within reach"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -116,5 +120,51 @@ fn a_trial_counts_only_the_samples_where_the_limits_cost_wrench() {
     );
     assert!(f.max_component[0] < 1e-9 && f.max_component[1] < 1e-9);
     assert!((f.max_component[2] - 44.0).abs() < 1e-9, "{f:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_reference_beyond_the_tension_limits_says_so_in_one_line() {
+    // Track's bends need ≈ 50 N tension differences; with at most 20 N per tendon they are out
+    // of reach, the learning stalls and the run says why.
+    let dir = temp_dir("out-of-reach");
+    let file = minimal(&dir, 2.0);
+    let text = std::fs::read_to_string(&file).expect("read").replace(
+        "\n)\n",
+        "\n    controller: (tension_limits: (0.1, 20.0)),\n    stop: (max_iterations: 2),\n)\n",
+    );
+    std::fs::write(&file, text).expect("write");
+    let out = dir.join("out");
+    let run = Command::new(env!("CARGO_BIN_EXE_softilc"))
+        .args(["run", file.to_str().expect("utf-8"), "--out"])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(run.status.success());
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+            .expect("JSON");
+    assert_eq!(summary["converged"], false);
+    let line = summary["out_of_reach"]
+        .as_str()
+        .expect("the out-of-reach line");
+    assert!(
+        line.starts_with(
+            "reference out of reach: tendons fall short of the requested wrench by up to "
+        ) && line.ends_with(" of 201 samples in the last trial"),
+        "{line}"
+    );
+    let last = &summary["per_iteration"][1];
+    assert!(last["saturated_samples"].as_u64().expect("count") > 10);
+    assert!(
+        last["shortfall_max"].as_f64().expect("max")
+            >= last["shortfall_rms"].as_f64().expect("rms")
+    );
+    let printed = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(
+        printed.matches("reference out of reach").count(),
+        1,
+        "{printed}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
