@@ -68,9 +68,15 @@ pub fn out_of_reach(
     let k = last.saturated_samples;
     let many = |count: usize| count as f64 > OUT_OF_REACH_FRACTION * samples as f64;
     (!converged && samples > 0 && many(k) && many(reference_beyond)).then(|| {
+        let max = last.shortfall.max;
+        // A diverging law's requests reach 1e20 and more: those in exponent form.
+        let max = if max < 1e4 {
+            format!("{max:.3}")
+        } else {
+            format!("{max:.3e}")
+        };
         format!(
-            "reference out of reach: tendons fall short of the requested wrench by up to {:.3} N·m/N on {k} of {samples} samples in the last trial",
-            last.shortfall.max
+            "reference out of reach: tendons fall short of the requested wrench by up to {max} N·m/N on {k} of {samples} samples in the last trial"
         )
     })
 }
