@@ -79,6 +79,7 @@ fn simulation_benches(c: &mut Criterion) {
         ydot: record.ydot.clone(),
         input: record.v.clone(),
         saturated_samples: 0,
+        shortfall: ilc::Shortfall::default(),
         true_input_gain: None,
     };
     let norm_optimal = poly

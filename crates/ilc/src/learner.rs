@@ -2,7 +2,7 @@
 
 use crate::law::{LawError, LearningLaw, LearningModel};
 use crate::metrics::{ErrorMetrics, error_metrics, tracking_error};
-use crate::plant::{PdGains, Plant, PlantError, TrialData};
+use crate::plant::{PdGains, Plant, PlantError, Shortfall, TrialData};
 use crate::qfilter::QFilter;
 use crate::reference::Reference;
 use nalgebra::DVector;
@@ -38,7 +38,7 @@ pub struct IterationReport {
     pub contraction: Option<f64>,
     /// `σ̄_j` with the true plant's gain along trial j, where the plant reports it.
     pub plant_contraction: Option<f64>,
-    /// Samples at which an actuator saturated.
+    /// Samples at which the actuator limits cost input (`TrialData::saturated_samples`).
     pub saturated_samples: usize,
     /// The RMS error the linear model predicted for this trial when the previous update was
     /// computed (trial-domain laws only): next to `metrics.rms`, it shows how far the
@@ -47,6 +47,10 @@ pub struct IterationReport {
     /// Trial-domain laws: this trial's `‖e‖_Q` was above the best trial's, so the next update
     /// starts again from the best trial's input, with the law made more cautious.
     pub rejected: bool,
+    /// Samples in trial j.
+    pub samples: usize,
+    /// What the limits cost of the requested input over trial j.
+    pub shortfall: Shortfall,
 }
 
 /// How a learning run ended.
@@ -191,6 +195,8 @@ impl Learner {
                 saturated_samples: trial.saturated_samples,
                 predicted_rms,
                 rejected,
+                samples: trial.time.len(),
+                shortfall: trial.shortfall.clone(),
             };
             observe(&report, &trial, &input).map_err(|message| LearnError::Observer {
                 iteration: j,

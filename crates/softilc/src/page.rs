@@ -12,7 +12,7 @@ const EXPECTED_FIGURES: [&str; 3] = ["rms", "tracking", "backbone"];
 
 /// The per-iteration columns in page order, with their headings; a field of the summary's
 /// iteration entries not named here gets a column of its own after these, headed by its name.
-const COLUMNS: [(&str, &str); 10] = [
+const COLUMNS: [(&str, &str); 12] = [
     ("iteration", "j"),
     ("rms", "RMS"),
     ("predicted_rms", "predicted RMS"),
@@ -22,6 +22,8 @@ const COLUMNS: [(&str, &str); 10] = [
     ("sigma", "σ̄ (model)"),
     ("sigma_true_plant", "σ̄ (true plant)"),
     ("saturated_samples", "saturated samples"),
+    ("shortfall_max", "wrench shortfall max"),
+    ("shortfall_rms", "wrench shortfall RMS"),
     ("rejected", "rejected"),
 ];
 
@@ -177,6 +179,9 @@ fn runs_section(html: &mut String, summary: &Summary) {
         );
         if let Some(error) = &run.error {
             let _ = writeln!(html, "<p class=\"error\">Error: {}</p>", escape(error));
+        }
+        if let Some(line) = &run.out_of_reach {
+            let _ = writeln!(html, "<p class=\"error\">{}</p>", escape(line));
         }
         let rows: Vec<serde_json::Map<String, serde_json::Value>> = run
             .per_iteration
@@ -361,6 +366,9 @@ mod tests {
             saturated_samples: 3,
             predicted_rms: None,
             rejected: false,
+            shortfall_max: 0.0,
+            shortfall_rms: 0.0,
+            shortfall_max_component: vec![0.0; 3],
         }
     }
 
@@ -377,6 +385,7 @@ mod tests {
             rms: per_iteration.iter().map(|i| i.rms).collect(),
             per_iteration,
             error: error.map(str::to_owned),
+            out_of_reach: None,
         }
     }
 
@@ -397,6 +406,7 @@ mod tests {
                 final_error: 0.1,
             }),
             pd_error: None,
+            out_of_reach: None,
             complete: true,
             rig: None,
         }
@@ -489,8 +499,14 @@ mod tests {
         assert!(html.contains("<th>λ-norm</th>"));
         assert!(html.contains("<th>σ̄ (true plant)</th>"));
         // The last row has no σ̄, and no row has σ̄ on the true plant.
-        assert!(html.contains("<td>0.5000</td><td>—</td><td>3</td><td>no</td></tr>"));
-        assert!(html.contains("<td>—</td><td>—</td><td>3</td><td>no</td></tr>"));
+        assert!(html.contains(
+            "<td>0.5000</td><td>—</td><td>3</td><td>0.0000</td><td>0.0000</td><td>no</td>"
+        ));
+        assert!(
+            html.contains(
+                "<td>—</td><td>—</td><td>3</td><td>0.0000</td><td>0.0000</td><td>no</td>"
+            )
+        );
         assert!(html.contains("<p class=\"error\">Error: diverged</p>"));
         assert!(html.contains("id=\"pd-baseline\""));
         assert!(

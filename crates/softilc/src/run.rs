@@ -37,7 +37,8 @@ pub struct IterationSummary {
     /// `σ̄_j` with the true plant's gain along the measured trial (`null` on the last trial
     /// and on hardware, whose dynamics are unknown).
     pub sigma_true_plant: Option<f64>,
-    /// Samples with a saturated actuator.
+    /// Samples at which the actuator limits cost input: the limited tensions deliver less (or
+    /// other) than the requested `v` (a tendon merely resting at a limit does not count).
     pub saturated_samples: usize,
     /// The RMS error the linear model predicted for this trial from the previous one
     /// (NormOptimal and Gradient only; `null` on the first trial).
@@ -45,6 +46,81 @@ pub struct IterationSummary {
     /// NormOptimal and Gradient: this trial was worse than the best one, so the next update
     /// starts again from the best trial, more cautiously.
     pub rejected: bool,
+    /// `max_t ‖v − W (u − ū)‖` over the trial: what the limits cost at worst (N·m and N for
+    /// tendons; 0 for direct actuation).
+    pub shortfall_max: f64,
+    /// `sqrt(mean_t ‖v − W (u − ū)‖²)` over the trial.
+    pub shortfall_rms: f64,
+    /// `max_t |v_i − (W (u − ū))_i|` per input component (`τx`, `τy`, `fz` for tendons).
+    pub shortfall_max_component: Vec<f64>,
+}
+
+/// A last trial with a wrench shortfall on more than this fraction of its samples means the
+/// limits, not the learning, decide the result: the run says "reference out of reach".
+pub const OUT_OF_REACH_FRACTION: f64 = 0.05;
+
+/// The one line a run prints (and `summary.json` holds as `out_of_reach`) when the tension
+/// limits, not the learning, decided it: the run did not reach its tolerance, its last trial
+/// (of `samples`) still fell short of the requested input on more than
+/// [`OUT_OF_REACH_FRACTION`] of the samples, and so does the wrench the model needs along the
+/// reference (`reference_beyond`: samples where eq. 25's wrench is beyond any tensions within
+/// the limits, [`reference_beyond_limits`]). A converged run never gets the line; a law that
+/// diverges on such a reference does (its requests grow without bound). `None` otherwise.
+pub fn out_of_reach(
+    last: &IterationReport,
+    samples: usize,
+    converged: bool,
+    reference_beyond: usize,
+) -> Option<String> {
+    let k = last.saturated_samples;
+    let many = |count: usize| count as f64 > OUT_OF_REACH_FRACTION * samples as f64;
+    (!converged && samples > 0 && many(k) && many(reference_beyond)).then(|| {
+        let max = last.shortfall.max;
+        // A diverging law's requests reach 1e20 and more: those in exponent form.
+        let max = if max < 1e4 {
+            format!("{max:.3}")
+        } else {
+            format!("{max:.3e}")
+        };
+        format!(
+            "reference out of reach: tendons fall short of the requested wrench by up to {max} N·m/N on {k} of {samples} samples in the last trial"
+        )
+    })
+}
+
+/// Samples of `reference` at which the wrench the learning model needs to follow it (eq. 25's
+/// `v₀`, plus the pre-tension's `W ū 1`) is beyond every tension distribution within the
+/// scenario's limits (`actuation`'s bounded QP); 0 for direct actuation, or when the model
+/// cannot give `v₀`.
+pub fn reference_beyond_limits(
+    scenario: &Scenario,
+    model: &ilc::LearningModel,
+    reference: &Reference,
+) -> usize {
+    let sim::InputMap::Tendons {
+        pretension, limits, ..
+    } = scenario.input_map()
+    else {
+        return 0;
+    };
+    let (Some(actuation), Some(w)) = (
+        scenario.robot.model.actuation(),
+        scenario.input_map().wrench_map(),
+    ) else {
+        return 0;
+    };
+    let Ok(v0) = initial_guess(ilc::InitialGuess::ModelBased, model, reference) else {
+        return 0;
+    };
+    let offset = &w * DVector::from_element(w.ncols(), pretension);
+    v0.iter()
+        .filter(|v| {
+            let wrench = *v + &offset;
+            actuation
+                .distribute(wrench.as_slice(), limits)
+                .is_ok_and(|d| d.saturated())
+        })
+        .count()
 }
 
 /// One controller's learning run.
@@ -64,6 +140,8 @@ pub struct RunSummary {
     pub per_iteration: Vec<IterationSummary>,
     /// Why the run stopped early, if it did (diverged, trial failed).
     pub error: Option<String>,
+    /// [`out_of_reach`]'s line, when the tension limits decided the result.
+    pub out_of_reach: Option<String>,
     /// The RMS column of `per_iteration`, for the figures.
     #[serde(skip)]
     pub rms: Vec<f64>,
@@ -106,6 +184,8 @@ pub struct Summary {
     pub iterations: usize,
     /// Its per-iteration figures.
     pub per_iteration: Vec<IterationSummary>,
+    /// Its [`out_of_reach`] line, when the tension limits decided its result.
+    pub out_of_reach: Option<String>,
     /// Every controller run (the scenario's and its variants).
     pub runs: Vec<RunSummary>,
     /// PD baseline, where the scenario has one.
@@ -246,6 +326,9 @@ fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummar
         saturated_samples: report.saturated_samples,
         predicted_rms: report.predicted_rms,
         rejected: report.rejected,
+        shortfall_max: report.shortfall.max,
+        shortfall_rms: report.shortfall.rms,
+        shortfall_max_component: report.shortfall.max_component.clone(),
     }
 }
 
@@ -455,10 +538,12 @@ fn draw_last_trial(
             (last.time[k], points)
         })
         .collect();
+    let g = scenario.robot.model.gravity();
     figures::backbone_figure(
         &dir.join("backbone"),
         &format!("{name}: backbone, last iteration"),
         &shapes,
+        [g.x, g.y, g.z],
     )
 }
 
@@ -478,6 +563,8 @@ struct RunContext<'a> {
     drawing: &'a Mutex<()>,
     /// The hardware figures to put in the summary after every trial.
     rig: Option<&'a (dyn Fn() -> RigSummary + Sync)>,
+    /// [`reference_beyond_limits`] of the reference.
+    reference_beyond: usize,
 }
 
 /// The summary being written and what the figures need, behind one lock.
@@ -580,7 +667,9 @@ impl RunContext<'_> {
             &name,
             self.scenario.stop_rule().max_iterations.max(1),
         );
+        let mut last_report: Option<IterationReport> = None;
         let result = learner.run(plant, u0, |report, trial, input| {
+            last_report = Some(report.clone());
             let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
             write_trace(&path, self.reference, trial, input).map_err(|e| format!("{e:#}"))?;
             {
@@ -627,6 +716,13 @@ impl RunContext<'_> {
         if let Err(e) = &result {
             progress.note(format!("{scenario_name:>16} {name:<16} stopped: {e}"));
         }
+        let converged = result.as_ref().is_ok_and(|o| o.converged);
+        let unreachable = last_report
+            .as_ref()
+            .and_then(|r| out_of_reach(r, r.samples, converged, self.reference_beyond));
+        if let Some(line) = &unreachable {
+            progress.note(format!("{scenario_name:>16} {name:<16} {line}"));
+        }
         let curves = {
             let mut state = self.lock();
             let summary = &mut state.summary;
@@ -634,8 +730,10 @@ impl RunContext<'_> {
                 Ok(outcome) => summary.runs[index].converged = outcome.converged,
                 Err(e) => summary.runs[index].error = Some(e.to_string()),
             }
+            summary.runs[index].out_of_reach = unreachable;
             if index == 0 {
                 summary.converged = summary.runs[0].converged;
+                summary.out_of_reach = summary.runs[0].out_of_reach.clone();
             }
             self.save(summary)?;
             RmsCurves::of(summary)
@@ -726,6 +824,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         converged: false,
         iterations: 0,
         per_iteration: Vec::new(),
+        out_of_reach: None,
         runs: controllers
             .iter()
             .map(|c| RunSummary {
@@ -736,6 +835,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
                 iterations: 0,
                 per_iteration: Vec::new(),
                 error: None,
+                out_of_reach: None,
                 rms: Vec::new(),
             })
             .collect(),
@@ -797,6 +897,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         state: &state,
         drawing: &Mutex::new(()),
         rig: on_hardware.then_some(&snapshot as &(dyn Fn() -> RigSummary + Sync)),
+        reference_beyond: reference_beyond_limits(scenario, &model, &reference),
     };
     context.save(&context.lock().summary)?;
     let bound = |setup: &ControllerSetup| match setup.law.gain {
