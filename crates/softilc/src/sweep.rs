@@ -193,6 +193,10 @@ pub const SWEEP_FIELDS: &[(&str, &str)] = &[
         "controller.kv",
         "a number or a list of numbers (one per output component)",
     ),
+    (
+        "controller.gain",
+        "a gain as a scenario writes it, in quotes, e.g. \"NormOptimal(r: 1e-4)\"",
+    ),
     ("controller.acceleration_weight", "a finite number"),
     ("controller.q_filter_hz", "a number > 0 (Hz), or \"off\""),
     ("controller.pretension", "a number >= 0 (N)"),
@@ -279,6 +283,18 @@ pub fn apply_override(
     match field {
         "controller.kp" => spec.controller.kp = gain(field, value, any)?,
         "controller.kv" => spec.controller.kv = gain(field, value, any)?,
+        "controller.gain" => match value {
+            SweepValue::Name(text) => {
+                use ron::extensions::Extensions;
+                spec.controller.gain = ron::Options::default()
+                    .with_default_extension(
+                        Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES,
+                    )
+                    .from_str(text)
+                    .map_err(|e| format!("{field} {text:?}: {}", e.code))?;
+            }
+            other => return Err(wrong_kind(field, other)),
+        },
         "controller.acceleration_weight" => {
             spec.controller.acceleration_weight = number(field, value, any)?
         }

@@ -329,6 +329,18 @@ fn bad_overrides_fail_before_anything_runs_and_name_the_file_and_field() {
             "takes a number > 0",
         ),
         ("variant", "law", "\"papr\"", "no variant \"papr\""),
+        (
+            "gain-syntax",
+            "controller.gain",
+            "\"NormOptimal(r: )\"",
+            "controller.gain \"NormOptimal(r: )\": Unexpected char",
+        ),
+        (
+            "gain-weights",
+            "controller.gain",
+            "\"NormOptimal(r: [1.0, 1.0])\"",
+            "r has 2 weights, the controller input has 3",
+        ),
         ("law-kind", "law", "2.0", "not the number 2"),
         (
             "scale",
