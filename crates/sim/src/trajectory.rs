@@ -28,6 +28,27 @@ pub enum Trajectory {
         /// Trial length (s).
         duration: f64,
     },
+    /// A closed periodic path entered smoothly from rest:
+    /// `y(t) = y₀ + a(t) (c + A ⊙ sin(2π f t + φ))`, componentwise, with the minimum-jerk
+    /// envelope `a(t) = 10τ³ − 15τ⁴ + 6τ⁵`, `τ = t/t_r` (held at 1 after the ramp `t_r`).
+    /// `y(0) = y₀`, `ẏ(0) = ÿ(0) = 0`; after the ramp it is the Lissajous figure around
+    /// `y₀ + c`, closed when the frequencies are integer multiples of one base frequency.
+    Lissajous {
+        /// `y₀`: where the robot starts (output).
+        start: DVector<f64>,
+        /// `c`: the path's centre, relative to `start`.
+        centre: DVector<f64>,
+        /// `A`: amplitude per component.
+        amplitude: DVector<f64>,
+        /// `f` per component (Hz).
+        frequency: DVector<f64>,
+        /// `φ` per component (rad).
+        phase: DVector<f64>,
+        /// `t_r`: length of the envelope's ramp from 0 to 1 (s, > 0).
+        ramp: f64,
+        /// Trial length (s).
+        duration: f64,
+    },
 }
 
 /// `(s, ṡ, s̈)` of the minimum-jerk profile at `τ ∈ [0, 1]` for a leg of length `tf` (s).
@@ -51,6 +72,7 @@ impl Trajectory {
             Trajectory::MinimumJerk { from, .. } => from.len(),
             Trajectory::Waypoints { points, .. } => points.first().map_or(0, DVector::len),
             Trajectory::Constant { value, .. } => value.len(),
+            Trajectory::Lissajous { start, .. } => start.len(),
         }
     }
 
@@ -59,7 +81,8 @@ impl Trajectory {
         match self {
             Trajectory::MinimumJerk { duration, .. }
             | Trajectory::Waypoints { duration, .. }
-            | Trajectory::Constant { duration, .. } => *duration,
+            | Trajectory::Constant { duration, .. }
+            | Trajectory::Lissajous { duration, .. } => *duration,
         }
     }
 
@@ -84,6 +107,30 @@ impl Trajectory {
                 let z = DVector::zeros(value.len());
                 (value.clone(), z.clone(), z)
             }
+            Trajectory::Lissajous {
+                start,
+                centre,
+                amplitude,
+                frequency,
+                phase,
+                ramp,
+                ..
+            } => {
+                let (a, da, dda) = min_jerk_profile(t / ramp, *ramp);
+                let n = start.len();
+                let (mut y, mut v, mut acc) = (start.clone(), DVector::zeros(n), DVector::zeros(n));
+                for i in 0..n {
+                    let w = 2.0 * std::f64::consts::PI * frequency[i];
+                    let (sin, cos) = (w * t + phase[i]).sin_cos();
+                    let g = centre[i] + amplitude[i] * sin;
+                    let dg = amplitude[i] * w * cos;
+                    let ddg = -amplitude[i] * w * w * sin;
+                    y[i] += a * g;
+                    v[i] = da * g + a * dg;
+                    acc[i] = dda * g + 2.0 * da * dg + a * ddg;
+                }
+                (y, v, acc)
+            }
         }
     }
 
@@ -107,6 +154,58 @@ fn leg(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn lissajous() -> Trajectory {
+        let v = |x: [f64; 3]| DVector::from_column_slice(&x);
+        Trajectory::Lissajous {
+            start: v([0.01, -0.02, 0.1]),
+            centre: v([0.0, 0.0, -0.01]),
+            amplitude: v([0.025, 0.025, 0.004]),
+            frequency: v([0.5, 0.5, 1.0]),
+            phase: v([0.0, std::f64::consts::FRAC_PI_2, 0.3]),
+            ramp: 1.5,
+            duration: 7.5,
+        }
+    }
+
+    #[test]
+    fn lissajous_derivatives_are_the_derivatives() {
+        let traj = lissajous();
+        let h = 1e-5;
+        // Inside the ramp (0 … 1.5 s), at its end, and on the periodic part.
+        for k in 1..60 {
+            let t = 0.123 * f64::from(k);
+            let (_, v, a) = traj.sample(t);
+            let (yp, vp, _) = traj.sample(t + h);
+            let (ym, vm, _) = traj.sample(t - h);
+            let dv = ((&yp - &ym) / (2.0 * h) - &v).amax();
+            let da = ((&vp - &vm) / (2.0 * h) - &a).amax();
+            assert!(dv < 1e-9, "t = {t}: ẏ off by {dv}");
+            assert!(da < 1e-7, "t = {t}: ÿ off by {da}");
+        }
+    }
+
+    #[test]
+    fn lissajous_starts_at_rest_on_start_and_closes_after_the_ramp() {
+        let traj = lissajous();
+        let (y0, v0, a0) = traj.sample(0.0);
+        assert_eq!(y0, DVector::from_column_slice(&[0.01, -0.02, 0.1]));
+        assert!(v0.amax() + a0.amax() < 1e-15, "from rest");
+        assert_eq!(traj.start(), y0);
+        assert_eq!(traj.dim(), 3);
+        // Base frequency 0.5 Hz: the path repeats every 2 s once the ramp is over.
+        for k in 0..40 {
+            let t = 1.5 + 0.1 * f64::from(k);
+            let (y, v, a) = traj.sample(t);
+            let (y2, v2, a2) = traj.sample(t + 2.0);
+            assert!((&y2 - &y).amax() < 1e-12, "t = {t}");
+            assert!((&v2 - &v).amax() < 1e-11 && (&a2 - &a).amax() < 1e-10);
+        }
+        // A circle of radius 25 mm in x–y around start + centre.
+        let (y, _, _) = traj.sample(4.2);
+        let r = ((y[0] - 0.01).powi(2) + (y[1] + 0.02).powi(2)).sqrt();
+        assert!((r - 0.025).abs() < 1e-12);
+    }
 
     #[test]
     fn minimum_jerk_derivatives_are_the_derivatives() {

@@ -172,6 +172,23 @@ pub enum ReferenceSpec {
         /// s.
         duration: f64,
     },
+    /// A closed periodic path from rest: `start + a(t) (centre + amplitude ⊙ sin(2π f t + φ))`.
+    Lissajous {
+        /// Where the robot starts (output).
+        start: Vec<f64>,
+        /// The path's centre, relative to `start`.
+        centre: Vec<f64>,
+        /// Amplitude per component.
+        amplitude: Vec<f64>,
+        /// Hz, per component.
+        frequency: Vec<f64>,
+        /// rad, per component.
+        phase: Vec<f64>,
+        /// s: the minimum-jerk envelope's ramp from 0 to 1, in (0, duration].
+        ramp: f64,
+        /// s.
+        duration: f64,
+    },
 }
 
 /// Learning gain keyword.
@@ -699,6 +716,17 @@ impl Scenario {
             ReferenceSpec::MinimumJerk { from, to, .. } => vec![from.len(), to.len()],
             ReferenceSpec::Waypoints { points, .. } => points.iter().map(Vec::len).collect(),
             ReferenceSpec::Constant { from, value, .. } => vec![from.len(), value.len()],
+            ReferenceSpec::Lissajous {
+                start,
+                centre,
+                amplitude,
+                frequency,
+                phase,
+                ..
+            } => [start, centre, amplitude, frequency, phase]
+                .iter()
+                .map(|v| v.len())
+                .collect(),
         };
         if let Some(d) = dims.iter().find(|&&d| d != p) {
             return Err(format!(
@@ -712,6 +740,26 @@ impl Scenario {
         let duration = self.trajectory().duration();
         if !(duration > 0.0 && duration.is_finite()) {
             return Err(format!("reference duration must be > 0 (got {duration})"));
+        }
+        if let ReferenceSpec::Lissajous {
+            start,
+            centre,
+            amplitude,
+            frequency,
+            phase,
+            ramp,
+            ..
+        } = &self.spec.reference
+        {
+            if !(*ramp > 0.0 && *ramp <= duration) {
+                return Err(format!(
+                    "a Lissajous reference's ramp must be in (0, duration] (got {ramp})"
+                ));
+            }
+            let values = [start, centre, amplitude, frequency, phase];
+            if values.iter().flat_map(|v| v.iter()).any(|x| !x.is_finite()) {
+                return Err("a Lissajous reference's values must be finite".into());
+            }
         }
         let sim = &self.spec.simulation;
         if !(sim.sample_period > 0.0 && sim.sample_period < duration) {
@@ -855,6 +903,23 @@ impl Scenario {
                 value: v(value),
                 duration: *duration,
             },
+            ReferenceSpec::Lissajous {
+                start,
+                centre,
+                amplitude,
+                frequency,
+                phase,
+                ramp,
+                duration,
+            } => Trajectory::Lissajous {
+                start: v(start),
+                centre: v(centre),
+                amplitude: v(amplitude),
+                frequency: v(frequency),
+                phase: v(phase),
+                ramp: *ramp,
+                duration: *duration,
+            },
         }
     }
 
@@ -867,6 +932,18 @@ impl Scenario {
             ReferenceSpec::MinimumJerk { duration: d, .. }
             | ReferenceSpec::Waypoints { duration: d, .. }
             | ReferenceSpec::Constant { duration: d, .. } => *d = duration,
+            ReferenceSpec::Lissajous {
+                frequency,
+                ramp,
+                duration: d,
+                ..
+            } => {
+                // The same path at another speed: every time scales by duration / d.
+                let speed = *d / duration;
+                frequency.iter_mut().for_each(|f| *f *= speed);
+                *ramp /= speed;
+                *d = duration;
+            }
         }
         scenario.check().map_err(|message| ScenarioError::Invalid {
             path: self.path.clone(),
