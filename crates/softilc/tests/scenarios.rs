@@ -36,8 +36,8 @@ fn every_shipped_scenario_loads_and_builds_its_twin() {
         count += 1;
     }
     assert_eq!(
-        count, 13,
-        "the twelve cases of the paper and the speed series"
+        count, 14,
+        "the twelve cases of the paper, the speed series and Cartesian tracking"
     );
 }
 
