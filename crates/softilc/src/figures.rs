@@ -5,6 +5,7 @@
 //! - [`tracking_figure`]: reference and measured outputs versus time, one panel per output component.
 //! - [`backbone_figure`]: backbone snapshots in two side views (x–z and y–z) at equal aspect ratio.
 //! - [`heatmap_figure`]: a two-axis parameter sweep, one coloured cell per run, failed runs marked.
+//! - [`path3d_figure`]: reference and measured tip paths in one 3D view at one scale (Cartesian tasks).
 //!
 //! Text is DejaVu Sans, embedded in the binary and rasterised with the pure-Rust `ab_glyph`, so no system
 //! font library is needed; the SVG names the generic family `sans-serif` (its layout was measured with
@@ -38,7 +39,9 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters_backend::{BackendColor, BackendCoord, BackendTextStyle, DrawingErrorKind};
 
 mod heatmap;
+mod path3d;
 pub use heatmap::{HeatCell, HeatMap, heatmap_figure};
+pub use path3d::path3d_figure;
 
 /// One learning curve: `rms[j]` is the RMS tracking error of iteration (trial) j = 0, 1, ….
 #[derive(Debug, Clone, Copy)]

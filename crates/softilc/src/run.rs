@@ -413,7 +413,7 @@ impl RmsCurves {
 }
 
 /// `figures/tracking` and `figures/backbone` of the scenario's controller's last trial (and
-/// the PD trial beside it).
+/// the PD trial beside it); `figures/path3d` too when the output is the tip position.
 fn draw_last_trial(
     dir: &Path,
     scenario: &Scenario,
@@ -459,7 +459,20 @@ fn draw_last_trial(
         &dir.join("backbone"),
         &format!("{name}: backbone, last iteration"),
         &shapes,
-    )
+    )?;
+    if scenario.robot.output == OutputMap::TipPosition {
+        let points = |ys: &[DVector<f64>]| -> Vec<[f64; 3]> {
+            ys.iter().map(|y| [y[0], y[1], y[2]]).collect()
+        };
+        let trial = points(&last.y);
+        figures::path3d_figure(
+            &dir.join("path3d"),
+            &format!("{name}: tip path, last iteration"),
+            &points(&reference.y),
+            &[("ILC, last iteration", &trial)],
+        )?;
+    }
+    Ok(())
 }
 
 /// What every job of one scenario run shares.

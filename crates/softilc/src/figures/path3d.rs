@@ -1,0 +1,203 @@
+//! The 3D path of a Cartesian task: the reference and the measured tip paths in one perspective
+//! view at one scale on all three axes, with their shadows on the floor of the box.
+
+use super::*;
+
+/// Tip paths in 3D (metres, base frame): the reference dashed black, each measured path solid in
+/// its own colour, in one perspective view. The three axes share one scale (a circle looks like a
+/// circle); up in the picture is −z, the base frame's z pointing along gravity on the hanging rig,
+/// so the axis is labelled with z itself and reads downwards. Each path's shadow is drawn on the
+/// floor of the box (light), and a dot marks where each path starts.
+///
+/// `paths` are `(legend label, points)`. Non-finite points are left out (the line breaks there);
+/// no data draws an empty box. Writes `<stem>.png` and `<stem>.svg`, 900×760 px.
+pub fn path3d_figure(
+    stem: &Path,
+    title: &str,
+    reference: &[[f64; 3]],
+    paths: &[(&str, &[[f64; 3]])],
+) -> Result<()> {
+    render(
+        stem,
+        &Path3dFigure {
+            title,
+            reference,
+            paths,
+        },
+    )
+}
+
+const PATH3D_HEIGHT: u32 = 760;
+const LEGEND_HEIGHT: u32 = 44;
+const SHADOW: RGBColor = RGBColor(200, 200, 200);
+
+struct Path3dFigure<'a> {
+    title: &'a str,
+    reference: &'a [[f64; 3]],
+    paths: &'a [(&'a str, &'a [[f64; 3]])],
+}
+
+/// The vertical axis: the values drawn are `−z`, the labels say `z`.
+#[derive(Clone)]
+struct Down(Axis);
+
+impl Ranged for Down {
+    type FormatOption = NoDefaultFormatting;
+    type ValueType = f64;
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        self.0.map(v, limit)
+    }
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        self.0.key_points(hint)
+    }
+    fn range(&self) -> Range<f64> {
+        self.0.range()
+    }
+}
+
+impl ValueFormatter<f64> for Down {
+    fn format(v: &f64) -> String {
+        (-v).to_string()
+    }
+    fn format_ext(&self, v: &f64) -> String {
+        self.0.label(-v)
+    }
+}
+
+/// Runs of consecutive usable points, as drawing coordinates `(x, −z, y)`.
+fn runs3d(points: &[[f64; 3]]) -> Vec<Vec<(f64, f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64, f64)>> = Vec::new();
+    let mut current = Vec::new();
+    for p in points {
+        if p.iter().all(|v| usable(*v)) {
+            current.push((p[0], -p[2], p[1]));
+        } else if !current.is_empty() {
+            out.push(std::mem::take(&mut current));
+        }
+    }
+    if !current.is_empty() {
+        out.push(current);
+    }
+    out
+}
+
+impl Figure for Path3dFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (WIDTH, PATH3D_HEIGHT)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
+        root.fill(&WHITE)?;
+        let (title_area, body) = root.split_vertically(TITLE_HEIGHT);
+        draw_title(&title_area, self.title)?;
+        let (plot, legend_area) =
+            body.split_vertically(PATH3D_HEIGHT - TITLE_HEIGHT - LEGEND_HEIGHT);
+
+        // One half-width for all three axes, around each axis' own centre.
+        let all = || {
+            self.paths
+                .iter()
+                .flat_map(|(_, p)| p.iter())
+                .chain(self.reference)
+                .filter(|p| p.iter().all(|v| usable(*v)))
+        };
+        let centre_span = |axis: usize| {
+            extent(all().map(|p| p[axis])).map_or((0.0, 0.0), |(lo, hi)| (0.5 * (lo + hi), hi - lo))
+        };
+        let spans = [centre_span(0), centre_span(1), centre_span(2)];
+        let half = 0.54 * spans.iter().map(|s| s.1).fold(0.0, f64::max);
+        let half = if half.is_finite() && half > 1e-12 {
+            half
+        } else {
+            0.01
+        };
+        let axis = |c: f64| Axis::new((c - half, c + half), 4.0, 0.0);
+        let (x, y) = (axis(spans[0].0), axis(spans[1].0));
+        let height = Down(axis(-spans[2].0));
+        let floor = height.0.lo;
+
+        let mut chart = ChartBuilder::on(&plot).margin(24).build_cartesian_3d(
+            x.clone(),
+            height.clone(),
+            y.clone(),
+        )?;
+        chart.with_projection(|mut p| {
+            p.yaw = 0.62;
+            p.pitch = 0.32;
+            p.scale = 0.82;
+            p.into_matrix()
+        });
+        // plotters' 3D axes call the plain formatter; these give the round, real-minus labels.
+        let (x_label, y_label) = (|v: &f64| x.label(*v), |v: &f64| y.label(*v));
+        let height_label = |v: &f64| height.0.label(-v);
+        chart
+            .configure_axes()
+            .x_formatter(&x_label)
+            .y_formatter(&height_label)
+            .z_formatter(&y_label)
+            .label_style(font(15.0))
+            .bold_grid_style(BLACK.mix(0.15))
+            .light_grid_style(TRANSPARENT)
+            .max_light_lines(0)
+            .draw()?;
+
+        // Axis names at the far ends of three box edges.
+        let name_style = font(19.0).pos(Pos::new(HPos::Center, VPos::Center));
+        let outside = 0.18 * half;
+        chart.draw_series([
+            Text::new(
+                "x (m)",
+                (x.hi + outside, floor, y.lo - outside),
+                name_style.clone(),
+            ),
+            Text::new(
+                "y (m)",
+                (x.lo - outside, floor, y.hi + outside),
+                name_style.clone(),
+            ),
+            Text::new(
+                "z (m), down",
+                (x.lo, height.0.hi + 1.6 * outside, y.lo),
+                name_style,
+            ),
+        ])?;
+
+        let colour = |i: usize| PALETTE[i % PALETTE.len()];
+        // Shadows on the floor, under everything.
+        let shadows = self.paths.iter().map(|(_, p)| *p).chain([self.reference]);
+        for points in shadows {
+            for run in runs3d(points) {
+                let flat = run.into_iter().map(|(a, _, c)| (a, floor, c));
+                chart.draw_series(LineSeries::new(flat, SHADOW.stroke_width(2)))?;
+            }
+        }
+        for (i, (_, points)) in self.paths.iter().enumerate() {
+            for run in runs3d(points) {
+                chart.draw_series(LineSeries::new(run, colour(i).stroke_width(3)))?;
+            }
+        }
+        for run in runs3d(self.reference) {
+            chart.draw_series([DashedPathElement::new(run, 7, 5, BLACK.stroke_width(2))])?;
+        }
+        // Where each path starts.
+        let starts = self
+            .paths
+            .iter()
+            .enumerate()
+            .filter_map(|(i, (_, p))| runs3d(p).first().map(|r| (r[0], colour(i))))
+            .chain(runs3d(self.reference).first().map(|r| (r[0], BLACK)));
+        for (p, c) in starts {
+            chart.draw_series([Circle::new(p, 5, c.filled())])?;
+        }
+
+        let mut entries = vec![(Glyph::Dashed(BLACK, 7, 5), "reference".to_owned())];
+        entries.extend(
+            self.paths
+                .iter()
+                .enumerate()
+                .map(|(i, (label, _))| (Glyph::Line(colour(i)), (*label).to_owned())),
+        );
+        entries.push((Glyph::Line(SHADOW), "on the floor".to_owned()));
+        legend_row(&legend_area, &entries)
+    }
+}
