@@ -1,0 +1,170 @@
+//! Cartesian tip tracking (`scenarios/cartesian-circle.ron`): the rig twin with `y` the tip
+//! position learns a closed 3D path with the norm-optimal law to below 1 mm, the reference and
+//! the learned path repeat period after period, and `figures/path3d` is drawn for such a run
+//! only.
+
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("softilc-cartesian-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+/// The columns `t`, `y_d0..2` and `y0..2` of a trace, one row per sample.
+fn trace(path: &Path) -> Vec<[f64; 7]> {
+    let text = std::fs::read_to_string(path).expect("trace");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    let cols = ["t", "y_d0", "y_d1", "y_d2", "y0", "y1", "y2"].map(col);
+    lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().expect("number")).collect();
+            cols.map(|c| v[c])
+        })
+        .collect()
+}
+
+#[test]
+fn cartesian_circle_learns_the_closed_tip_path_below_a_millimetre() {
+    let path = repo().join("scenarios/cartesian-circle.ron");
+    let scenario = softilc::load_scenario(&path).expect("the shipped scenario loads");
+    assert!(
+        matches!(scenario.robot.output, kinematics::OutputMap::TipPosition),
+        "the output is the tip position"
+    );
+    let out = temp_dir("circle");
+    let summary = softilc::run_scenario(
+        &scenario,
+        &softilc::RunOptions::simulated(out.clone(), true),
+    )
+    .expect("the run");
+    let run = &summary.runs[0];
+    assert!(run.law.contains("NormOptimal"), "{}", run.law);
+    assert!(summary.converged, "{:?}", summary.per_iteration);
+    let last = summary.per_iteration.last().expect("trials");
+    assert!(last.rms < 1e-3, "RMS {} m", last.rms);
+    assert!(summary.iterations <= 20);
+    // Every update predicted its trial (the linear model is optimistic early: 0.2 mm
+    // predicted, 4.3 mm measured at j = 1; it is within 2× from j = 3 on).
+    assert!(
+        summary.per_iteration[1..]
+            .iter()
+            .all(|it| it.predicted_rms.is_some_and(|p| p > 0.0))
+    );
+
+    // The reference closes: after the 2 s ramp it repeats every 4 s (0.25 Hz, z at 0.5 Hz).
+    let rows = trace(&out.join(format!(
+        "traces/ilc/iteration-{:02}.csv",
+        summary.iterations - 1
+    )));
+    let period = 400; // samples of 0.01 s
+    assert_eq!(rows.len(), 1001);
+    let (mut reference_gap, mut tip_gap): (f64, f64) = (0.0, 0.0);
+    for k in 600..rows.len() {
+        let (now, before) = (rows[k], rows[k - period]);
+        for i in 0..3 {
+            reference_gap = reference_gap.max((now[1 + i] - before[1 + i]).abs());
+            tip_gap = tip_gap.max((now[4 + i] - before[4 + i]).abs());
+        }
+    }
+    assert!(
+        reference_gap < 1e-9,
+        "the reference repeats: {reference_gap}"
+    );
+    // The learned tip path closes too: its last period repeats the one before to 1.5 mm.
+    assert!(tip_gap < 1.5e-3, "the tip path repeats: {tip_gap} m");
+    assert_eq!(
+        rows[0][1..4],
+        [0.0, 0.0, 0.098],
+        "it starts at the rest tip"
+    );
+
+    for ext in ["png", "svg"] {
+        let file = out.join(format!("figures/path3d.{ext}"));
+        let bytes = std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        assert!(bytes.len() > 1000, "{} is drawn", file.display());
+    }
+    let svg = std::fs::read_to_string(out.join("figures/path3d.svg")).expect("svg");
+    assert!(svg.contains("<polyline") && svg.contains("reference"));
+    let page = std::fs::read_to_string(out.join("index.html")).expect("index.html");
+    assert!(page.contains("id=\"figure-path3d\""), "the page shows it");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn only_a_tip_position_run_draws_the_3d_path() {
+    let dir = temp_dir("joint");
+    let text = std::fs::read_to_string(repo().join("scenarios/track.ron"))
+        .expect("track")
+        .replace(
+            "robots/rig-delta-pcc.ron",
+            repo()
+                .join("scenarios/robots/rig-delta-pcc.ron")
+                .to_str()
+                .expect("utf-8 path"),
+        )
+        .replace("max_iterations: 10", "max_iterations: 1");
+    let file = dir.join("track.ron");
+    std::fs::write(&file, text).expect("write");
+    let scenario = softilc::load_scenario(&file).expect("loads");
+    let out = dir.join("out");
+    softilc::run_scenario(
+        &scenario,
+        &softilc::RunOptions::simulated(out.clone(), true),
+    )
+    .expect("the run");
+    assert!(out.join("figures/backbone.png").exists());
+    assert!(!out.join("figures/path3d.png").exists() && !out.join("figures/path3d.svg").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_3d_path_figure_survives_odd_data() {
+    let dir = temp_dir("odd");
+    let circle: Vec<[f64; 3]> = (0..=100)
+        .map(|k| {
+            let a = std::f64::consts::TAU * f64::from(k) / 100.0;
+            [0.02 * a.cos(), 0.02 * a.sin(), 0.08]
+        })
+        .collect();
+    let mut broken = circle.clone();
+    broken[50] = [f64::NAN, 0.0, 0.0];
+    broken[51] = [f64::INFINITY, 0.0, 0.0];
+    type Points<'a> = &'a [[f64; 3]];
+    let cases: [(&str, Points, Points); 4] = [
+        ("circle", &circle, &circle),
+        ("broken", &circle, &broken),
+        ("empty", &[], &[]),
+        ("point", &[[0.0, 0.0, 0.1]], &[[0.0, 0.0, 0.1]]),
+    ];
+    for (name, reference, path) in cases {
+        let stem = dir.join(name);
+        softilc::figures::path3d_figure(&stem, name, reference, &[("trial", path)])
+            .unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let png = std::fs::read(dir.join(format!("{name}.png"))).expect("png");
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{name}.png");
+        let svg = std::fs::read_to_string(dir.join(format!("{name}.svg"))).expect("svg");
+        assert!(
+            svg.contains("width=\"900\" height=\"760\"") && svg.trim_end().ends_with("</svg>"),
+            "{name}.svg"
+        );
+    }
+    let svg = std::fs::read_to_string(dir.join("broken.svg")).expect("svg");
+    assert!(
+        !svg.contains("NaN") && !svg.contains("inf"),
+        "no odd numbers in the SVG"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
