@@ -168,3 +168,57 @@ fn the_3d_path_figure_survives_odd_data() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `cartesian-circle.ron` with `from` replaced by `to`, written beside its robot file's path.
+fn edited_circle(dir: &Path, name: &str, from: &str, to: &str) -> PathBuf {
+    let robot = repo().join("scenarios/robots/rig-delta-pcc-tip.ron");
+    let text = std::fs::read_to_string(repo().join("scenarios/cartesian-circle.ron"))
+        .expect("scenario")
+        .replace(
+            "robots/rig-delta-pcc-tip.ron",
+            robot.to_str().expect("utf-8 path"),
+        );
+    assert!(text.contains(from), "{from}");
+    let file = dir.join(format!("{name}.ron"));
+    std::fs::write(&file, text.replace(from, to)).expect("write");
+    file
+}
+
+#[test]
+fn a_lissajous_reference_is_checked_and_retimed() {
+    let dir = temp_dir("checks");
+    let short = edited_circle(
+        &dir,
+        "short",
+        "amplitude: [0.015, 0.015, 0.003]",
+        "amplitude: [0.015, 0.015]",
+    );
+    let err = softilc::load_scenario(&short)
+        .expect_err("two amplitudes for three outputs")
+        .to_string();
+    assert!(err.contains("2 values") && err.contains("has 3"), "{err}");
+    for ramp in ["ramp: 0.0", "ramp: 11.0"] {
+        let file = edited_circle(&dir, "ramp", "ramp: 2.0", ramp);
+        let err = softilc::load_scenario(&file)
+            .expect_err("ramp outside (0, duration]")
+            .to_string();
+        assert!(err.contains("ramp"), "{err}");
+    }
+    let file = edited_circle(&dir, "nan", "phase: [0.0,", "phase: [NaN,");
+    assert!(softilc::load_scenario(&file).is_err(), "a NaN phase");
+
+    // A speed series' retiming: the same path, twice as slow.
+    let scenario =
+        softilc::load_scenario(&repo().join("scenarios/cartesian-circle.ron")).expect("loads");
+    let slow = scenario.with_duration(20.0).expect("retimed");
+    let (fast, slow) = (scenario.trajectory(), slow.trajectory());
+    assert_eq!(slow.duration(), 20.0);
+    for k in 0..=100 {
+        let t = 0.1 * f64::from(k);
+        let (y, v, a) = fast.sample(t);
+        let (ys, vs, as_) = slow.sample(2.0 * t);
+        assert!((&ys - &y).amax() < 1e-12, "t = {t}");
+        assert!((&vs * 2.0 - &v).amax() < 1e-10 && (&as_ * 4.0 - &a).amax() < 1e-9);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
