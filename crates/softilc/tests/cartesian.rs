@@ -90,6 +90,11 @@ fn cartesian_circle_learns_the_closed_tip_path_below_a_millimetre() {
         [0.0, 0.0, 0.098],
         "it starts at the rest tip"
     );
+    assert!(
+        (0..3).all(|i| (rows[0][4 + i] - rows[0][1 + i]).abs() < 1e-12),
+        "the trial starts on the reference: {:?}",
+        rows[0]
+    );
 
     for ext in ["png", "svg"] {
         let file = out.join(format!("figures/path3d.{ext}"));
