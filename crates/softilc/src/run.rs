@@ -468,6 +468,7 @@ fn draw_last_trial(
         figures::path3d_figure(
             &dir.join("path3d"),
             &format!("{name}: tip path, last iteration"),
+            scenario.robot.model.gravity().into(),
             &points(&reference.y),
             &[("ILC, last iteration", &trial)],
         )?;

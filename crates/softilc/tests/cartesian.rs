@@ -154,9 +154,14 @@ fn the_3d_path_figure_survives_odd_data() {
         ("empty", &[], &[]),
         ("point", &[[0.0, 0.0, 0.1]], &[[0.0, 0.0, 0.1]]),
     ];
-    for (name, reference, path) in cases {
+    for ((name, reference, path), gravity) in cases.into_iter().zip([
+        [0.0, 0.0, 9.81],
+        [0.0, 0.0, -9.81],
+        [0.0, 0.0, 9.81],
+        [0.0, 0.0, 0.0],
+    ]) {
         let stem = dir.join(name);
-        softilc::figures::path3d_figure(&stem, name, reference, &[("trial", path)])
+        softilc::figures::path3d_figure(&stem, name, gravity, reference, &[("trial", path)])
             .unwrap_or_else(|e| panic!("{name}: {e:#}"));
         let png = std::fs::read(dir.join(format!("{name}.png"))).expect("png");
         assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{name}.png");

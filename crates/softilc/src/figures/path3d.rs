@@ -5,15 +5,17 @@ use super::*;
 
 /// Tip paths in 3D (metres, base frame): the reference dashed black, each measured path solid in
 /// its own colour, in one perspective view. The three axes share one scale (a circle looks like a
-/// circle); up in the picture is −z, the base frame's z pointing along gravity on the hanging rig,
-/// so the axis is labelled with z itself and reads downwards. Each path's shadow is drawn on the
-/// floor of the box (light), and a dot marks where each path starts.
+/// circle); z is the vertical axis, drawn with `gravity` (m/s², base frame) pointing down the
+/// picture: on a hanging robot (`gravity` along +z) up is −z and the axis, labelled with z
+/// itself, reads downwards. Each path's shadow is drawn on the floor of the box (light), and a
+/// dot marks where each path starts.
 ///
 /// `paths` are `(legend label, points)`. Non-finite points are left out (the line breaks there);
 /// no data draws an empty box. Writes `<stem>.png` and `<stem>.svg`, 900×760 px.
 pub fn path3d_figure(
     stem: &Path,
     title: &str,
+    gravity: [f64; 3],
     reference: &[[f64; 3]],
     paths: &[(&str, &[[f64; 3]])],
 ) -> Result<()> {
@@ -21,6 +23,7 @@ pub fn path3d_figure(
         stem,
         &Path3dFigure {
             title,
+            up: if gravity[2] > 0.0 { -1.0 } else { 1.0 },
             reference,
             paths,
         },
@@ -33,15 +36,17 @@ const SHADOW: RGBColor = RGBColor(200, 200, 200);
 
 struct Path3dFigure<'a> {
     title: &'a str,
+    /// +1: up in the picture is +z; −1: up is −z.
+    up: f64,
     reference: &'a [[f64; 3]],
     paths: &'a [(&'a str, &'a [[f64; 3]])],
 }
 
-/// The vertical axis: the values drawn are `−z`, the labels say `z`.
+/// The vertical axis: the values drawn are `up · z`, the labels say `z`.
 #[derive(Clone)]
-struct Down(Axis);
+struct Vertical(Axis, f64);
 
-impl Ranged for Down {
+impl Ranged for Vertical {
     type FormatOption = NoDefaultFormatting;
     type ValueType = f64;
     fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
@@ -55,22 +60,22 @@ impl Ranged for Down {
     }
 }
 
-impl ValueFormatter<f64> for Down {
+impl ValueFormatter<f64> for Vertical {
     fn format(v: &f64) -> String {
-        (-v).to_string()
+        v.to_string()
     }
     fn format_ext(&self, v: &f64) -> String {
-        self.0.label(-v)
+        self.0.label(self.1 * v)
     }
 }
 
-/// Runs of consecutive usable points, as drawing coordinates `(x, −z, y)`.
-fn runs3d(points: &[[f64; 3]]) -> Vec<Vec<(f64, f64, f64)>> {
+/// Runs of consecutive usable points, as drawing coordinates `(x, up · z, y)`.
+fn runs3d(points: &[[f64; 3]], up: f64) -> Vec<Vec<(f64, f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64, f64)>> = Vec::new();
     let mut current = Vec::new();
     for p in points {
         if p.iter().all(|v| usable(*v)) {
-            current.push((p[0], -p[2], p[1]));
+            current.push((p[0], up * p[2], p[1]));
         } else if !current.is_empty() {
             out.push(std::mem::take(&mut current));
         }
@@ -113,7 +118,8 @@ impl Figure for Path3dFigure<'_> {
         };
         let axis = |c: f64| Axis::new((c - half, c + half), 4.0, 0.0);
         let (x, y) = (axis(spans[0].0), axis(spans[1].0));
-        let height = Down(axis(-spans[2].0));
+        let up = self.up;
+        let height = Vertical(axis(up * spans[2].0), up);
         let floor = height.0.lo;
 
         let mut chart = ChartBuilder::on(&plot).margin(24).build_cartesian_3d(
@@ -129,7 +135,7 @@ impl Figure for Path3dFigure<'_> {
         });
         // plotters' 3D axes call the plain formatter; these give the round, real-minus labels.
         let (x_label, y_label) = (|v: &f64| x.label(*v), |v: &f64| y.label(*v));
-        let height_label = |v: &f64| height.0.label(-v);
+        let height_label = |v: &f64| height.0.label(up * v);
         chart
             .configure_axes()
             .x_formatter(&x_label)
@@ -156,7 +162,7 @@ impl Figure for Path3dFigure<'_> {
                 name_style.clone(),
             ),
             Text::new(
-                "z (m), down",
+                if up < 0.0 { "z (m), down" } else { "z (m)" },
                 (x.lo, height.0.hi + 1.6 * outside, y.lo),
                 name_style,
             ),
@@ -166,17 +172,17 @@ impl Figure for Path3dFigure<'_> {
         // Shadows on the floor, under everything.
         let shadows = self.paths.iter().map(|(_, p)| *p).chain([self.reference]);
         for points in shadows {
-            for run in runs3d(points) {
+            for run in runs3d(points, up) {
                 let flat = run.into_iter().map(|(a, _, c)| (a, floor, c));
                 chart.draw_series(LineSeries::new(flat, SHADOW.stroke_width(2)))?;
             }
         }
         for (i, (_, points)) in self.paths.iter().enumerate() {
-            for run in runs3d(points) {
+            for run in runs3d(points, up) {
                 chart.draw_series(LineSeries::new(run, colour(i).stroke_width(3)))?;
             }
         }
-        for run in runs3d(self.reference) {
+        for run in runs3d(self.reference, up) {
             chart.draw_series([DashedPathElement::new(run, 7, 5, BLACK.stroke_width(2))])?;
         }
         // Where each path starts.
@@ -184,8 +190,8 @@ impl Figure for Path3dFigure<'_> {
             .paths
             .iter()
             .enumerate()
-            .filter_map(|(i, (_, p))| runs3d(p).first().map(|r| (r[0], colour(i))))
-            .chain(runs3d(self.reference).first().map(|r| (r[0], BLACK)));
+            .filter_map(|(i, (_, p))| runs3d(p, up).first().map(|r| (r[0], colour(i))))
+            .chain(runs3d(self.reference, up).first().map(|r| (r[0], BLACK)));
         for (p, c) in starts {
             chart.draw_series([Circle::new(p, 5, c.filled())])?;
         }
