@@ -516,12 +516,7 @@ impl LearningLaw {
         input: &[DVector<f64>],
         trial: &TrialData,
     ) -> Result<Update, LawError> {
-        let error: Vec<DVector<f64>> = reference
-            .y
-            .iter()
-            .zip(&trial.y)
-            .map(|(yd, y)| yd - y)
-            .collect();
+        let error = crate::metrics::tracking_error(reference, trial);
         let lin = model.linearise(&reference.time, trial, input, model.input_hold)?;
         let (step, q) = match &self.gain {
             LearningGain::NormOptimal {
@@ -537,7 +532,7 @@ impl LearningLaw {
             } => (lin.gradient(output_weights, *step, &error)?, output_weights),
             _ => unreachable!("called for trial-domain laws only"),
         };
-        let q_norm = |e: &[DVector<f64>]| e.iter().map(|e| e.component_mul(q).dot(e)).sum::<f64>();
+        let q_norm = |e: &[DVector<f64>]| crate::trial_domain::q_norm_squared(q, e);
         let before = q_norm(&error);
         let contraction = if before > 0.0 {
             (q_norm(&step.predicted_error) / before).sqrt()

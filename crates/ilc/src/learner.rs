@@ -252,10 +252,7 @@ struct Safeguard {
 
 impl Safeguard {
     fn q_norm2(&self, error: &[DVector<f64>]) -> f64 {
-        error
-            .iter()
-            .map(|e| e.component_mul(&self.weights).dot(e))
-            .sum()
+        crate::trial_domain::q_norm_squared(&self.weights, error)
     }
 
     /// Whether the trial is accepted (it becomes the best).

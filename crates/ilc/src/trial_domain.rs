@@ -46,6 +46,11 @@ pub struct TrialStep {
     pub predicted_error: Vec<DVector<f64>>,
 }
 
+/// `‖e‖²_Q = Σ_k e_kᵀ diag(q) e_k` over a trial: what the trial-domain laws minimise.
+pub(crate) fn q_norm_squared(q: &DVector<f64>, error: &[DVector<f64>]) -> f64 {
+    error.iter().map(|e| e.component_mul(q).dot(e)).sum()
+}
+
 impl TrialLinearisation {
     /// Samples `N`.
     pub fn samples(&self) -> usize {
@@ -575,12 +580,7 @@ mod tests {
         let lin = linear_plant(n, InputHold::Linear);
         let q = DVector::from_vec(vec![1.0, 1.0]);
         let r = DVector::from_vec(vec![1e-4, 1e-4]);
-        let q_norm = |e: &[DVector<f64>]| {
-            e.iter()
-                .map(|e| e.component_mul(&q).dot(e))
-                .sum::<f64>()
-                .sqrt()
-        };
+        let q_norm = |e: &[DVector<f64>]| q_norm_squared(&q, e).sqrt();
         for law in ["norm-optimal", "gradient"] {
             let mut e = error_signal(n);
             let mut norms = vec![q_norm(&e)];
