@@ -1,9 +1,11 @@
 //! The hardware-in-the-loop twin: four emulated XD430-T350-R motors and a BNO055 on two
 //! pseudo-terminals, backed by the [`EmulatedArm`] simulated in real time.
 //!
-//! Three threads: physics (advances the arm to wall-clock time every 2 ms), motors and IMU
-//! (each answers its port's requests from the arm's latest state). A reply is therefore at
-//! most one physics step old; the motors' goal currents reach the arm as soon as written.
+//! Three threads: physics (advances the arm to wall-clock time every 2 ms and publishes its
+//! readings after every sub-step), motors and IMU (each answers its port's requests from the
+//! latest published readings). A reply is therefore at most one physics sub-step old, and a
+//! device never waits for the physics: a long stiff step delays the arm, not the replies.
+//! The motors' goal currents reach the arm at its next sub-step.
 
 use crate::arm::{EmulatedArm, Push};
 use hardware::bno055::EmulatedBno055;
@@ -65,10 +67,48 @@ impl EmulatorStats {
     }
 }
 
-/// State shared by the emulator's threads.
+/// What the devices report, as of the arm's latest sub-step.
+#[derive(Debug, Clone, Default)]
+struct Readings {
+    /// Pulley angles (rad).
+    angles: Vec<f64>,
+    /// Pulley rates (rad/s).
+    rates: Vec<f64>,
+    /// Motor currents (A).
+    currents: Vec<f64>,
+    /// The IMU's orientation `[w, x, y, z]`.
+    quaternion: [f64; 4],
+}
+
+impl Readings {
+    fn of(arm: &mut EmulatedArm) -> Self {
+        let mut readings = Self {
+            angles: vec![0.0; arm.currents().len()],
+            rates: vec![0.0; arm.currents().len()],
+            currents: Vec::new(),
+            quaternion: [1.0, 0.0, 0.0, 0.0],
+        };
+        readings.update(arm);
+        readings
+    }
+
+    fn update(&mut self, arm: &mut EmulatedArm) {
+        arm.pulley_angles(&mut self.angles);
+        arm.pulley_rates(&mut self.rates);
+        self.currents.clear();
+        self.currents.extend_from_slice(arm.currents());
+        self.quaternion = arm.imu_quaternion();
+    }
+}
+
+/// State shared by the emulator's threads. The devices touch only `readings` and `goals`
+/// (copied in and out in microseconds), never the arm, so physics never delays a reply.
 #[derive(Debug)]
 struct Shared {
     arm: Mutex<EmulatedArm>,
+    readings: Mutex<Readings>,
+    /// Goal currents (A) the motors last received, applied from the arm's next sub-step.
+    goals: Mutex<Vec<f64>>,
     stats: Mutex<EmulatorStats>,
     error: Mutex<Option<String>>,
     stop: AtomicBool,
@@ -90,13 +130,17 @@ pub struct Emulator {
 
 impl Emulator {
     /// Opens two pseudo-terminal pairs and starts answering on them.
-    pub fn start(arm: EmulatedArm, config: EmulatorConfig) -> std::io::Result<Self> {
+    pub fn start(mut arm: EmulatedArm, config: EmulatorConfig) -> std::io::Result<Self> {
         let (motor_master, motor_slave) = open_pair()?;
         let (imu_master, imu_slave) = open_pair()?;
         let motors_path = motor_slave.name().unwrap_or_default();
         let imu_path = imu_slave.name().unwrap_or_default();
+        let readings = Readings::of(&mut arm);
+        let goals = vec![0.0; arm.currents().len()];
         let shared = Arc::new(Shared {
             arm: Mutex::new(arm),
+            readings: Mutex::new(readings),
+            goals: Mutex::new(goals),
             stats: Mutex::new(EmulatorStats::default()),
             error: Mutex::new(None),
             stop: AtomicBool::new(false),
@@ -143,7 +187,7 @@ impl Emulator {
         &self.imu_path
     }
 
-    /// Runs `f` on the arm (to inspect it or schedule pushes).
+    /// Runs `f` on the arm (to inspect it or schedule pushes); it waits for a sub-step.
     pub fn with_arm<R>(&self, f: impl FnOnce(&mut EmulatedArm) -> R) -> R {
         f(&mut lock(&self.shared.arm))
     }
@@ -220,6 +264,8 @@ fn open_pair() -> std::io::Result<(TTYPort, TTYPort)> {
 }
 
 fn physics(shared: &Shared, step: Duration) {
+    let mut readings = lock(&shared.readings).clone();
+    let mut goals = lock(&shared.goals).clone();
     let mut next = Instant::now();
     while !shared.stop.load(Ordering::Relaxed) {
         next += step;
@@ -228,26 +274,29 @@ fn physics(shared: &Shared, step: Duration) {
         }
         let target = shared.started.elapsed().as_secs_f64();
         let began = Instant::now();
-        // One sub-step per lock: after a stall the catch-up never keeps the devices waiting.
+        // One sub-step per lock, readings published after each, so a catch-up after a stall
+        // feeds the devices fresh state as it goes; `with_arm` and pushes get in between.
         let mut simulated = 0.0;
         let result = loop {
             if shared.stop.load(Ordering::Relaxed) {
                 break Ok(());
             }
+            goals.clone_from(&lock(&shared.goals));
             let mut arm = lock(&shared.arm);
             let before = arm.time();
             if before >= target - 1e-12 {
                 break Ok(());
             }
+            arm.set_goals(&goals);
             let to = target.min(before + step.as_secs_f64());
             let stepped = arm.advance_to(to).map(|()| arm.time() - before);
+            readings.update(&mut arm);
             drop(arm);
+            lock(&shared.readings).clone_from(&readings);
             match stepped {
                 Ok(dt) => simulated += dt,
                 Err(e) => break Err(e),
             }
-            // A device thread waiting for the arm gets it now (std's mutex is not fair).
-            std::thread::yield_now();
         };
         let compute = began.elapsed().as_secs_f64();
         match result {
@@ -274,8 +323,8 @@ fn physics(shared: &Shared, step: Duration) {
 }
 
 fn motors(shared: &Shared, mut master: TTYPort, _slave: TTYPort, mut bus: EmulatedBus, ids: &[u8]) {
-    let m = ids.len();
-    let (mut angles, mut rates, mut goals) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let mut readings = lock(&shared.readings).clone();
+    let mut goals = vec![0.0; ids.len()];
     let mut buf = [0u8; 1024];
     let mut out = Vec::with_capacity(1024);
     while !shared.stop.load(Ordering::Relaxed) {
@@ -289,21 +338,18 @@ fn motors(shared: &Shared, mut master: TTYPort, _slave: TTYPort, mut bus: Emulat
             }
         };
         let now = shared.started.elapsed();
-        {
-            let mut arm = lock(&shared.arm);
-            arm.pulley_angles(&mut angles);
-            arm.pulley_rates(&mut rates);
-            let currents = arm.currents();
-            for (j, &id) in ids.iter().enumerate() {
-                if let Some(motor) = bus.motor_mut(id) {
-                    motor.set_present(
-                        (angles[j] / POSITION_UNIT_RAD).round() as i32,
-                        (rates[j] / VELOCITY_UNIT_RAD_S).round() as i32,
-                        (currents[j] / CURRENT_UNIT_A)
-                            .round()
-                            .clamp(-32768.0, 32767.0) as i16,
-                    );
-                }
+        readings.clone_from(&lock(&shared.readings));
+        // A motor id beyond the arm's tendons reads zeros, as an unconnected pulley would.
+        for (j, &id) in ids.iter().enumerate() {
+            let at = |v: &[f64]| v.get(j).copied().unwrap_or(0.0);
+            if let Some(motor) = bus.motor_mut(id) {
+                motor.set_present(
+                    (at(&readings.angles) / POSITION_UNIT_RAD).round() as i32,
+                    (at(&readings.rates) / VELOCITY_UNIT_RAD_S).round() as i32,
+                    (at(&readings.currents) / CURRENT_UNIT_A)
+                        .round()
+                        .clamp(-32768.0, 32767.0) as i16,
+                );
             }
         }
         out.clear();
@@ -324,7 +370,7 @@ fn motors(shared: &Shared, mut master: TTYPort, _slave: TTYPort, mut bus: Emulat
                 delay_us = delay_us.max(2 * u64::from(d[0]));
             }
         }
-        lock(&shared.arm).set_goals(&goals);
+        lock(&shared.goals).clone_from(&goals);
         if !out.is_empty() {
             // The motors wait Return Delay Time before answering, as the real ones do.
             if delay_us > 0 {
@@ -350,7 +396,7 @@ fn sensor(shared: &Shared, mut master: TTYPort, _slave: TTYPort, mut imu: Emulat
             }
         };
         let now = shared.started.elapsed();
-        let wxyz = lock(&shared.arm).imu_quaternion();
+        let wxyz = lock(&shared.readings).quaternion;
         imu.set_orientation(wxyz);
         out.clear();
         imu.respond(&buf[..got], now, &mut out);

@@ -1,4 +1,5 @@
-//! The runner against in-memory emulated devices (no ports, no physics): safety paths.
+//! The runner against in-memory emulated devices (no ports, no physics): safety paths; and
+//! the pseudo-terminal emulator's replies while its physics is busy.
 
 use crate::estimate::{Calibration, Estimator};
 use crate::motor::{MotorModel, TendonGeometry};
@@ -246,4 +247,47 @@ proptest! {
             prop_assert!(i <= 648.0 * 2.69e-3);
         }
     }
+}
+
+/// A long physics step (here the arm held for 150 ms) must not delay any reply: the devices
+/// answer from the published readings, within their usual timeouts (10 ms, 15 ms).
+#[test]
+fn the_devices_answer_while_the_physics_holds_the_arm() {
+    use crate::{EmulatedArm, Emulator, EmulatorConfig, ImuMounting};
+    use hardware::dynamixel::Protocol2;
+    let m = model();
+    let tendons = crate::tendon_geometry(&m).expect("one tendon segment");
+    let arm = EmulatedArm::new(
+        m,
+        tendons,
+        MotorModel::default(),
+        ImuMounting::default(),
+        &[0.0; 3],
+    );
+    let emulator = Emulator::start(arm, EmulatorConfig::default()).expect("pseudo-terminals");
+    let (motor_port, _) =
+        hardware::serial::open(emulator.motors_path(), 1_000_000, Duration::from_millis(10))
+            .expect("motor port");
+    let (imu_port, _) =
+        hardware::serial::open(emulator.imu_path(), 115_200, Duration::from_millis(15))
+            .expect("IMU port");
+    let mut bus = Protocol2::new(motor_port);
+    let mut imu = Bno055::open_without_reset(imu_port).expect("IMU answers");
+    emulator.with_arm(|arm| {
+        let held = std::time::Instant::now();
+        let before = arm.time();
+        while held.elapsed() < Duration::from_millis(150) {
+            for id in 1..=4 {
+                assert!(
+                    bus.ping(id).expect("no bus error").is_some(),
+                    "motor {id} did not answer {:?} into the hold",
+                    held.elapsed()
+                );
+            }
+            imu.system_status()
+                .expect("the IMU answers during the hold");
+        }
+        assert_eq!(arm.time(), before, "the physics waited for the arm");
+    });
+    assert!(emulator.error().is_none());
 }
