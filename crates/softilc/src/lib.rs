@@ -37,7 +37,7 @@ pub use run::{
     SpeedSeriesSummary, Summary, out_of_reach, reference_beyond_limits, run_scenario,
     run_speed_series,
 };
-pub use scenario::{Scenario, ScenarioError, ScenarioSpec, load_scenario};
+pub use scenario::{InitialInput, Scenario, ScenarioError, ScenarioSpec, load_scenario};
 pub use sweep::{
     AxisSpec, AxisSummary, CaseSpec, CellSummary, Overrides, SWEEP_FIELDS, Sweep, SweepCell,
     SweepError, SweepMeasure, SweepOptions, SweepSpec, SweepSummary, SweepValue, apply_override,

@@ -4,7 +4,7 @@ use crate::figures;
 use crate::hardware_run::{HardwareTarget, RigSummary, Session, open_session, snapshot_of};
 use crate::page;
 use crate::robot_file::coordinate_names;
-use crate::scenario::{ControllerSetup, Scenario};
+use crate::scenario::{ControllerSetup, InitialInput, Scenario};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
 use ilc::{
@@ -665,11 +665,29 @@ impl RunContext<'_> {
         std::fs::create_dir_all(&trace_dir)
             .with_context(|| format!("creating {}", trace_dir.display()))?;
         remove_old_traces(&trace_dir)?;
-        let u0 = match initial_guess(guess, self.model, self.reference) {
+        let u0 = match guess {
+            InitialInput::Model(guess) => initial_guess(guess, self.model, self.reference)
+                .map_err(|e| format!("initial guess: {e}")),
+            // run_scenario runs the baseline before any controller that starts from it.
+            InitialInput::Baseline => {
+                let state = self.lock();
+                match (&state.pd_trial, &state.summary.pd_error) {
+                    (Some(trial), _) => Ok(trial.input.clone()),
+                    (None, Some(e)) => Err(format!(
+                        "initial guess: Baseline starts from the PD baseline's trial, which failed: {e}"
+                    )),
+                    (None, None) => Err(
+                        "initial guess: Baseline starts from the PD baseline's trial, which did not run"
+                            .to_owned(),
+                    ),
+                }
+            }
+        };
+        let u0 = match u0 {
             Ok(u) => u,
             Err(e) => {
                 let mut state = self.lock();
-                state.summary.runs[index].error = Some(format!("initial guess: {e}"));
+                state.summary.runs[index].error = Some(e);
                 return self.save(&state.summary);
             }
         };
@@ -843,7 +861,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
             .iter()
             .map(|c| RunSummary {
                 controller: c.name.clone(),
-                initial_guess: format!("{:?}", c.initial_guess),
+                initial_guess: c.initial_guess.keyword().to_owned(),
                 law: format!("{:?}", c.law),
                 converged: false,
                 iterations: 0,
@@ -921,9 +939,17 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         } => b,
         _ => model.inertia_bound(&desired),
     };
+    // A controller that starts from the PD baseline's input needs that trial first.
+    let baseline_first = controllers
+        .iter()
+        .any(|c| c.initial_guess == InitialInput::Baseline);
     let results: Vec<Result<()>> = if let Some(plant) = rig_plant.as_mut() {
-        // Hardware: the controller's run, then the PD baseline, on the one rig.
+        // Hardware: the controller's run, then the PD baseline, on the one rig (the baseline
+        // first when the controller starts from its input).
         let mut results = Vec::new();
+        if let (true, Some(gains)) = (baseline_first, scenario.baseline()) {
+            results.push(context.baseline(gains, plant.as_mut()));
+        }
         for (index, setup) in controllers.into_iter().enumerate() {
             let b = bound(&setup);
             results.push(context.learn(index, setup, b, plant.as_mut()));
@@ -936,6 +962,7 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
             .iter()
             .find_map(|r| r.error.clone());
         match (scenario.baseline(), fault) {
+            _ if baseline_first => {}
             (Some(_), Some(fault)) => {
                 let mut st = context.lock();
                 st.summary.pd_error = Some(format!(
@@ -951,48 +978,53 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
         st.summary.rig = Some(snapshot());
         results
     } else {
-        std::thread::scope(|scope| {
-            let context = &context;
+        let twin_plant = || TwinPlant {
+            twin: context.twin.clone(),
+            reference: context.trajectory.clone(),
+            report_true_gain: !scenario.plant_is_model(),
+        };
+        let context = &context;
+        let joined = |index: Option<usize>, name: &str, result: std::thread::Result<Result<()>>| {
+            result.unwrap_or_else(|panic| {
+                let message = format!("the {name} run panicked: {}", panic_message(&*panic));
+                let mut state = context.lock();
+                match index {
+                    Some(i) => state.summary.runs[i].error = Some(message.clone()),
+                    None => state.summary.pd_error = Some(message.clone()),
+                }
+                Err(anyhow::anyhow!(message))
+            })
+        };
+        // The baseline's trial before the controllers when one starts from its input (a
+        // failure is recorded in the summary, and that controller's run says so).
+        let mut results = Vec::new();
+        let baseline = scenario.baseline();
+        if let (true, Some(gains)) = (baseline_first, baseline) {
+            let run = std::thread::scope(|scope| {
+                scope
+                    .spawn(move || context.baseline(gains, &mut twin_plant()))
+                    .join()
+            });
+            results.push(joined(None, "pd", run));
+        }
+        results.extend(std::thread::scope(|scope| {
             let mut jobs = Vec::new();
             for (index, setup) in controllers.into_iter().enumerate() {
                 let inertia_bound = bound(&setup);
                 let name = setup.name.clone();
-                let job = scope.spawn(move || {
-                    let mut plant = TwinPlant {
-                        twin: context.twin.clone(),
-                        reference: context.trajectory.clone(),
-                        report_true_gain: !scenario.plant_is_model(),
-                    };
-                    context.learn(index, setup, inertia_bound, &mut plant)
-                });
+                let job = scope
+                    .spawn(move || context.learn(index, setup, inertia_bound, &mut twin_plant()));
                 jobs.push((Some(index), name, job));
             }
-            if let Some(gains) = scenario.baseline() {
-                let job = scope.spawn(move || {
-                    let mut plant = TwinPlant {
-                        twin: context.twin.clone(),
-                        reference: context.trajectory.clone(),
-                        report_true_gain: !scenario.plant_is_model(),
-                    };
-                    context.baseline(gains, &mut plant)
-                });
+            if let (false, Some(gains)) = (baseline_first, baseline) {
+                let job = scope.spawn(move || context.baseline(gains, &mut twin_plant()));
                 jobs.push((None, "pd".to_owned(), job));
             }
             jobs.into_iter()
-                .map(|(index, name, job)| {
-                    job.join().unwrap_or_else(|panic| {
-                        let message =
-                            format!("the {name} run panicked: {}", panic_message(&*panic));
-                        let mut state = context.lock();
-                        match index {
-                            Some(i) => state.summary.runs[i].error = Some(message.clone()),
-                            None => state.summary.pd_error = Some(message.clone()),
-                        }
-                        Err(anyhow::anyhow!(message))
-                    })
-                })
-                .collect()
-        })
+                .map(|(index, name, job)| joined(index, &name, job.join()))
+                .collect::<Vec<_>>()
+        }));
+        results
     };
     if let Some(e) = rig_emulator {
         e.stop();

@@ -308,6 +308,9 @@ pub enum GuessSpec {
     Zero,
     /// Eq. (25).
     ModelBased,
+    /// The input the scenario's PD baseline applied (its feedback, sampled): learning starts
+    /// from the recorded feedback trial. Needs `baseline`.
+    Baseline,
 }
 
 /// Where the PD terms enter.
@@ -610,7 +613,29 @@ pub struct ControllerSetup {
     /// The law.
     pub law: LearningLaw,
     /// u₀.
-    pub initial_guess: InitialGuess,
+    pub initial_guess: InitialInput,
+}
+
+/// Where a controller's first input `u₀` comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InitialInput {
+    /// From the learning model ([`ilc::initial_guess`]).
+    Model(InitialGuess),
+    /// The controller input the PD baseline trial applied (`TrialData::input`: its feedback,
+    /// sampled): the learning starts from the recorded feedback trial, so trial 0 replays it
+    /// open loop.
+    Baseline,
+}
+
+impl InitialInput {
+    /// The keyword as written in the scenario (`Zero`, `ModelBased`, `Baseline`).
+    pub fn keyword(self) -> &'static str {
+        match self {
+            InitialInput::Model(InitialGuess::Zero) => "Zero",
+            InitialInput::Model(InitialGuess::ModelBased) => "ModelBased",
+            InitialInput::Baseline => "Baseline",
+        }
+    }
 }
 
 /// Why a scenario could not be used.
@@ -767,10 +792,11 @@ fn law_of(
     }
 }
 
-fn guess_of(g: GuessSpec) -> InitialGuess {
+fn guess_of(g: GuessSpec) -> InitialInput {
     match g {
-        GuessSpec::Zero => InitialGuess::Zero,
-        GuessSpec::ModelBased => InitialGuess::ModelBased,
+        GuessSpec::Zero => InitialInput::Model(InitialGuess::Zero),
+        GuessSpec::ModelBased => InitialInput::Model(InitialGuess::ModelBased),
+        GuessSpec::Baseline => InitialInput::Baseline,
     }
 }
 
@@ -873,6 +899,27 @@ impl Scenario {
             .chain(self.spec.variants.iter().map(|v| v.inverse_damping));
         if let Some(d) = dampings.flatten().find(|d| !(d.is_finite() && *d >= 0.0)) {
             return Err(format!("inverse_damping must be finite and >= 0 (got {d})"));
+        }
+        let guesses = std::iter::once(("controller", c.initial_guess)).chain(
+            self.spec
+                .variants
+                .iter()
+                .filter_map(|v| v.initial_guess.map(|g| (v.name.as_str(), g))),
+        );
+        for (who, guess) in guesses {
+            if matches!(guess, GuessSpec::Baseline) && self.spec.baseline.is_none() {
+                let whom = if who == "controller" {
+                    format!(
+                        "{}the controller",
+                        line_of(&self.path, "controller", "initial_guess")
+                    )
+                } else {
+                    format!("variant {who:?}")
+                };
+                return Err(format!(
+                    "{whom} has initial_guess: Baseline, but the scenario has no baseline (add `baseline: (kp: …, kv: …)`: the PD trial whose input it starts from)"
+                ));
+            }
         }
         c.kp.check("controller kp", p)?;
         c.kv.check("controller kv", p)?;

@@ -51,7 +51,10 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
     assert_eq!(law.acceleration_weight, 0.0, "no acceleration term");
     assert_eq!(law.feedback_terms, FeedbackTerms::ThroughGain);
     assert_eq!(law.inverse_damping, 0.0, "a ΔPCC model needs no damping");
-    assert_eq!(c[0].initial_guess, InitialGuess::ModelBased);
+    assert_eq!(
+        c[0].initial_guess,
+        softilc::InitialInput::Model(InitialGuess::ModelBased)
+    );
     let stop = s.stop_rule();
     assert_eq!(
         (stop.tolerance, stop.measure, stop.max_iterations),

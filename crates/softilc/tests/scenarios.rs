@@ -381,3 +381,132 @@ fn disturbance_shows_its_hits_and_recovers() {
     }
     assert!(summary.converged, "{rms:?}");
 }
+
+/// Poly (sim-poly, the scenario's own controller: the default law from u₀ = 0) converges below
+/// its tolerance and below its PD baseline, monotonically (docs/learning.md, "Poly"); with the
+/// spring on φ the twin had before (`κ_φ = 10`) it stalled: 0.29 after 8 trials, 0.28 at best
+/// (j = 9), 0.31 after 15.
+#[test]
+fn poly_converges_below_its_pd_baseline() {
+    let mut scenario =
+        softilc::load_scenario(&repo().join("scenarios/sim-poly.ron")).expect("shipped scenario");
+    scenario.spec.variants.clear();
+    let summary = softilc::run_scenario(
+        &scenario,
+        &softilc::RunOptions::simulated(temp_dir("poly"), true),
+    )
+    .expect("simulated run");
+    let rms: Vec<f64> = summary.per_iteration.iter().map(|r| r.rms).collect();
+    let pd = summary.pd_baseline.expect("sim-poly has a PD baseline").rms;
+    assert!(summary.converged, "{rms:?}");
+    let last = *rms.last().expect("trials");
+    assert!(last < 0.05 && last < pd, "ILC {last} against PD {pd}");
+    assert!(rms.windows(2).all(|w| w[1] < w[0]), "monotone: {rms:?}");
+}
+
+// `initial_guess: Baseline`: the learning starts from the input the scenario's PD baseline
+// applied, so that trial 0 replays the feedback trial open loop.
+
+/// A 2 s Track on the rig twin with PD (100, 2), written into `dir`.
+fn baseline_guess_scenario(
+    dir: &std::path::Path,
+    guess: &str,
+    baseline: bool,
+    variant: &str,
+) -> PathBuf {
+    let robot = repo().join("scenarios/robots/rig-delta-pcc.ron");
+    let baseline = if baseline {
+        "baseline: (kp: 100.0, kv: 2.0),"
+    } else {
+        ""
+    };
+    let text = format!(
+        "Scenario(\n  name: \"guess\",\n  robot: {robot:?},\n  reference: MinimumJerk(from: [-0.05, 0.01, 0.0], to: [0.15, 0.2, -5e-3], duration: 2.0),\n  controller: (kp: 15.0, kv: 0.5, initial_guess: {guess}),\n  stop: (tolerance: 1e-9, max_iterations: 2),\n  {baseline}\n  variants: [{variant}],\n)\n"
+    );
+    let file = dir.join("guess.ron");
+    std::fs::write(&file, text).expect("write");
+    file
+}
+
+#[test]
+fn trial_zero_from_the_baseline_replays_the_feedback_trial() {
+    let dir = temp_dir("baseline-guess");
+    let file = baseline_guess_scenario(
+        &dir,
+        "Baseline",
+        true,
+        "(name: \"zero\", initial_guess: Zero)",
+    );
+    let s = softilc::load_scenario(&file).expect("loads");
+    let setups = s.controllers();
+    assert_eq!(setups[0].initial_guess, softilc::InitialInput::Baseline);
+    let summary = softilc::run_scenario(&s, &softilc::RunOptions::simulated(dir.join("out"), true))
+        .expect("runs");
+    let pd = summary.pd_baseline.expect("the baseline ran").rms;
+    let from_pd = &summary.runs[0];
+    let from_zero = &summary.runs[1];
+    assert_eq!(from_pd.initial_guess, "Baseline");
+    assert!(from_pd.error.is_none(), "{:?}", from_pd.error);
+    let first = from_pd.per_iteration[0].rms;
+    // The PD trial's error is far from the zero input's, so that matching it says something.
+    let zero = from_zero.per_iteration[0].rms;
+    assert!((zero - pd).abs() > 0.2 * pd, "zero input {zero} vs PD {pd}");
+    // Open loop, the recorded input reproduces the closed-loop trial (the twin is
+    // deterministic; what remains is the input's linear interpolation between samples).
+    assert!(
+        (first - pd).abs() < 1e-3 * pd,
+        "trial 0 from the baseline {first} against the PD trial {pd}"
+    );
+    // And the learning goes on from there.
+    assert_eq!(from_pd.per_iteration.len(), 2);
+    assert!(from_pd.per_iteration[1].rms < first);
+    // The recorded input is what trial 0 applied: the trace's feedforward equals PD's v.
+    let read = |path: PathBuf| std::fs::read_to_string(path).expect("trace");
+    let pd_trace = read(dir.join("out/traces/pd.csv"));
+    let ilc_trace = read(dir.join("out/traces/ilc/iteration-00.csv"));
+    let column = |text: &str, name: &str| -> Vec<f64> {
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+        let i = header.iter().position(|h| *h == name).expect(name);
+        lines
+            .map(|l| {
+                l.split(',')
+                    .nth(i)
+                    .expect("column")
+                    .parse()
+                    .expect("number")
+            })
+            .collect()
+    };
+    assert_eq!(column(&pd_trace, "v0"), column(&ilc_trace, "u_ff0"));
+}
+
+#[test]
+fn a_baseline_guess_without_a_baseline_is_an_error() {
+    let dir = temp_dir("baseline-guess-missing");
+    let err = softilc::load_scenario(&baseline_guess_scenario(&dir, "Baseline", false, ""))
+        .expect_err("no baseline to start from")
+        .to_string();
+    assert!(err.contains("guess.ron"), "{err}");
+    assert!(err.contains("line 5"), "names the controller's line: {err}");
+    assert!(err.contains("initial_guess: Baseline"), "{err}");
+    assert!(err.contains("no baseline"), "{err}");
+    let err = softilc::load_scenario(&baseline_guess_scenario(
+        &dir,
+        "Zero",
+        false,
+        "(name: \"from-pd\", initial_guess: Baseline)",
+    ))
+    .expect_err("a variant with no baseline to start from")
+    .to_string();
+    assert!(err.contains("variant \"from-pd\""), "{err}");
+    assert!(err.contains("no baseline"), "{err}");
+    // With a baseline both load.
+    softilc::load_scenario(&baseline_guess_scenario(
+        &dir,
+        "Baseline",
+        true,
+        "(name: \"from-pd\", initial_guess: Baseline)",
+    ))
+    .expect("loads");
+}
