@@ -297,6 +297,9 @@ fn physics(shared: &Shared, step: Duration) {
                 Ok(dt) => simulated += dt,
                 Err(e) => break Err(e),
             }
+            // A catch-up after a stall is a busy loop: let the device threads (and the runner)
+            // in between sub-steps rather than when the scheduler's slice runs out.
+            std::thread::yield_now();
         };
         let compute = began.elapsed().as_secs_f64();
         match result {

@@ -29,3 +29,17 @@ pub use runner::{
 pub use setup::{Devices, RigPorts, open_devices, tendon_geometry};
 #[cfg(test)]
 mod tests;
+
+/// Locks the process's memory, now and from now on (`mlockall`), as real-time control
+/// processes do: a page the kernel dropped (proactive reclaim pages out code untouched for a
+/// second or two) costs a fault from disk when touched again, and such faults stalled trials
+/// on the emulators by 100–130 ms, past the motors' 100 ms watchdog. An error (no
+/// `CAP_IPC_LOCK`, `ulimit -l` too low) says so; the caller runs on and notes it.
+pub fn lock_memory() -> Result<(), String> {
+    use nix::sys::mman::{MlockAllFlags, mlockall};
+    mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE).map_err(|e| {
+        format!(
+            "memory not locked (mlockall: {e}): a page fault can stall a trial; allow it with CAP_IPC_LOCK or a higher `ulimit -l`"
+        )
+    })
+}

@@ -274,9 +274,12 @@ pub(crate) fn open_session(
         motors,
         imu,
         calibration,
-        notes,
+        mut notes,
         period,
     } = open_and_calibrate(scenario, &drive, &ports, &interrupt)?;
+    notes.push(
+        rig::lock_memory().map_or_else(|e| e, |()| "process memory locked (mlockall)".into()),
+    );
     let estimator = Estimator::new(
         tendons,
         drive.motor.pulley_radius,
@@ -335,6 +338,9 @@ pub fn emulate(
     use std::io::Write as _;
     let robot = crate::load_robot(robot)?;
     let arm = emulated_arm(&robot.model, mounting).with_context(|| robot.name.clone())?;
+    if let Err(e) = rig::lock_memory() {
+        eprintln!("softilc emulate: {e}");
+    }
     let emulator = Emulator::start(arm, config).context("starting the emulators")?;
     {
         let mut out = std::io::stdout().lock();

@@ -1,14 +1,16 @@
 //! The whole hardware path against the emulators, in real time: drivers, pseudo-terminals,
 //! the emulated motors and IMU backed by the twin, the trial runner and its safety stops.
-//! Each test takes real seconds (trials run at 100 Hz), so they run one at a time.
+//! Each test takes real seconds (trials run at 100 Hz). The end-to-end learning run has the
+//! machine to itself; the three short fault runs share it, side by side.
 
 use softilc::{HardwareTarget, RunOptions, Summary};
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::RwLock;
 use std::time::Duration;
 
-/// Real-time tests share the two cores badly: one at a time.
-static REAL_TIME: Mutex<()> = Mutex::new(());
+/// Held exclusively by the end-to-end run, shared by the fault runs: side by side with them,
+/// the end-to-end run took 64 s instead of 52 and once ended on a motor reply timeout.
+static REAL_TIME: RwLock<()> = RwLock::new(());
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -48,8 +50,8 @@ fn final_rms(s: &Summary) -> f64 {
 /// like the pure simulation (final RMS within 2× of it), at the scheduled rate.
 #[test]
 fn disturbance_through_the_emulators_converges_like_the_simulation() {
-    let _one = REAL_TIME
-        .lock()
+    let _alone = REAL_TIME
+        .write()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let scenario = disturbance();
     let sim = softilc::run_scenario(&scenario, &RunOptions::simulated(temp_dir("sim"), true))
@@ -80,6 +82,11 @@ fn disturbance_through_the_emulators_converges_like_the_simulation() {
     let rig = emu.rig.expect("hardware summary");
     assert_eq!(rig.mode, "emulated");
     assert!(
+        rig.notes.iter().any(|n| n.contains("mlockall")),
+        "the run says whether its memory is locked: {:?}",
+        rig.notes
+    );
+    assert!(
         scenario.baseline().is_none(),
         "Disturbance has no PD baseline"
     );
@@ -106,8 +113,8 @@ fn fault_run(
     motor: Option<hardware::FaultPlan>,
     imu: Option<hardware::FaultPlan>,
 ) -> (Summary, PathBuf) {
-    let _one = REAL_TIME
-        .lock()
+    let _shared = REAL_TIME
+        .read()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let mut scenario = disturbance();
     scenario.spec.stop.max_iterations = 3;
