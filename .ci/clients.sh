@@ -2,8 +2,8 @@
 # Third-party-client tests of `softilc emulate`: the official ROBOTIS Dynamixel SDK
 # and Adafruit's BNO055 driver, run against the emulator's two ptys.
 #
-#   .ci/clients.sh                      # cargo run --release -p softilc -- emulate
-#   SOFTILC_BIN=target/release/softilc .ci/clients.sh   # a built binary: $SOFTILC_BIN emulate
+#   .ci/clients.sh                      # cargo run -p softilc -- emulate
+#   SOFTILC_BIN=target/debug/softilc .ci/clients.sh   # a built binary: $SOFTILC_BIN emulate
 #   .ci/clients.sh CMD [ARGS...]        # any emulator command, e.g. python3 fake.py
 #
 # The emulator must print `motors /dev/pts/N` then `imu /dev/pts/M` on stdout (one
@@ -62,7 +62,7 @@ elif [[ -n ${SOFTILC_BIN:-} ]]; then
   EMU=("$SOFTILC_BIN" emulate)
 else
   command -v cargo >/dev/null || die "cargo not found (set SOFTILC_BIN or pass a command)"
-  EMU=(cargo run --quiet --release -p softilc -- emulate)
+  EMU=(cargo run --quiet -p softilc -- emulate)
   # `cargo run` may compile first: allow for that before the two lines are due.
   DEFAULT_LINES_TIMEOUT=900
 fi

@@ -3,11 +3,14 @@
 //! - `ci`: the checks `.ci/run` makes (fmt, clippy with `-D warnings`, the README's tests).
 //! - `robots`: loads every shipped robot and prints its size and rest-pose tip position.
 //! - `experiment NAME|all [--quiet] [--emulated | --port P --imu I]`: replays
-//!   `scenarios/NAME.ron` with the release build of `softilc run`: on the simulated twin
-//!   (results in `out/NAME/`), through the emulated devices (`out/NAME-emulated/`) or on the
-//!   rig (`out/NAME-rig/`).
-//! - `sweep NAME [--jobs N] [--quiet]`: runs `scenarios/sweeps/NAME.ron` with the release
-//!   build of `softilc sweep` (results in `out/sweep-NAME/`: summary.json, table.md, heat maps).
+//!   `scenarios/NAME.ron` with `softilc run`: on the simulated twin (results in `out/NAME/`),
+//!   through the emulated devices (`out/NAME-emulated/`) or on the rig (`out/NAME-rig/`).
+//! - `sweep NAME [--jobs N] [--quiet]`: runs `scenarios/sweeps/NAME.ron` with `softilc sweep`
+//!   (results in `out/sweep-NAME/`: summary.json, table.md, heat maps).
+//!
+//! A thin orchestrator: it does not link the model. Every task that runs something first
+//! builds the `softilc` binary in the dev profile, the profile the tests use, with the features
+//! the tests resolve, so the README's two commands build the tree once between them.
 //! - `results`: regenerates `docs/results.md` from `out/*/summary.json` (run `experiment all`
 //!   first): one row per scenario and the paper's Sec. V-D claims checked against the numbers;
 //!   and `out/index.html`, the same as a page linking every run's own `out/…/index.html`.
@@ -34,27 +37,37 @@ fn cargo(args: &[&str]) -> Result<()> {
 }
 
 fn robots() -> Result<()> {
-    let dir = root().join("scenarios/robots");
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-        .collect();
-    paths.sort();
-    println!("{:<30} {:>3} {:>3}  tip at rest (m)", "robot", "n", "m");
-    for path in paths {
-        let robot = softilc::load_robot(&path)?;
-        let q = vec![0.0; robot.model.dof()];
-        let tip = robot.model.chain().tip_pose(&q).position;
-        println!(
-            "{:<30} {:>3} {:>3}  [{:.4}, {:.4}, {:.4}]",
-            robot.name,
-            robot.model.dof(),
-            robot.model.inputs(),
-            tip.x,
-            tip.y,
-            tip.z
-        );
+    let bin = build_softilc(false)?;
+    run_softilc(&bin, &["robots", "scenarios/robots"])
+}
+
+/// Builds `softilc` (dev profile, cargo's progress shown unless `quiet`) and returns its path.
+///
+/// It builds the workspace's binaries and examples, not `-p softilc` alone: with examples
+/// selected, cargo resolves features as `cargo test --workspace` does (dev-dependencies on:
+/// criterion and proptest turn on features of `either`, `serde_core`, `memchr`, …), so the
+/// tests then reuse every dependency built here; `-p softilc` alone resolved them otherwise
+/// and about 60 dependencies were built twice.
+fn build_softilc(quiet: bool) -> Result<PathBuf> {
+    let mut args = vec!["build", "--workspace", "--bins", "--examples"];
+    if quiet {
+        args.push("--quiet");
+    }
+    cargo(&args)?;
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map_or_else(|| root().join("target"), |t| root().join(t));
+    Ok(target.join("debug").join("softilc"))
+}
+
+fn run_softilc(bin: &Path, args: &[&str]) -> Result<()> {
+    let status = Command::new(bin)
+        .args(args)
+        .current_dir(root())
+        .status()
+        .with_context(|| format!("running {}", bin.display()))?;
+    if !status.success() {
+        bail!("softilc {} failed ({status})", args.first().unwrap_or(&""));
     }
     Ok(())
 }
@@ -113,8 +126,7 @@ fn experiment() -> Result<()> {
     if let Some(unknown) = names.iter().find(|n| !known.contains(n)) {
         bail!("no scenario {unknown:?}; scenarios: {}", known.join(", "));
     }
-    cargo(&["build", "--release", "--quiet", "-p", "softilc"])?;
-    let bin = release_binary();
+    let bin = build_softilc(quiet)?;
     let start = std::time::Instant::now();
     // One scenario per core at a time; side by side, each child's stderr is read line by line
     // (so it prints lines, not a progress bar) and passed on whole: lines never mix.
@@ -125,7 +137,8 @@ fn experiment() -> Result<()> {
         1
     };
     let mut names = names;
-    names.sort_by_cached_key(|n| std::cmp::Reverse(cost_estimate(n)));
+    let costs = cost_estimates(&bin, &names)?;
+    names.sort_by_key(|n| std::cmp::Reverse(costs.get(n).copied().unwrap_or(0)));
     let queue = std::sync::Mutex::new(names.iter());
     let failed = std::sync::Mutex::new(Vec::new());
     std::thread::scope(|scope| {
@@ -158,16 +171,30 @@ fn experiment() -> Result<()> {
     Ok(())
 }
 
-/// A rough cost of a scenario, to start the long ones first: samples × trials × dof².
-fn cost_estimate(name: &str) -> usize {
-    let Ok(s) = softilc::load_scenario(&root().join(format!("scenarios/{name}.ron"))) else {
-        return 0;
-    };
-    let samples = (s.trajectory().duration() / s.spec.simulation.sample_period) as usize;
-    let trials = s.controllers().len() * s.spec.stop.max_iterations + 1;
-    let series = s.spec.speed_series.len().max(1);
-    let dof = s.robot.model.dof();
-    samples * trials * series * dof * dof
+/// A rough cost of each scenario (`softilc check --json`), to start the long ones first; a
+/// scenario that fails the check stops everything here, before any run.
+fn cost_estimates(bin: &Path, names: &[String]) -> Result<std::collections::HashMap<String, u64>> {
+    let files: Vec<String> = names.iter().map(|n| format!("scenarios/{n}.ron")).collect();
+    let output = Command::new(bin)
+        .args(["check", "--json"])
+        .args(&files)
+        .current_dir(root())
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .with_context(|| format!("running {} check", bin.display()))?;
+    if !output.status.success() {
+        bail!("softilc check failed ({})", output.status);
+    }
+    let mut costs = std::collections::HashMap::new();
+    for (name, line) in names
+        .iter()
+        .zip(String::from_utf8_lossy(&output.stdout).lines())
+    {
+        let check: serde_json::Value =
+            serde_json::from_str(line).with_context(|| format!("softilc check: {line}"))?;
+        costs.insert(name.clone(), check["cost"].as_u64().unwrap_or(0));
+    }
+    Ok(costs)
 }
 
 /// `softilc run scenarios/NAME.ron --out out/NAME` (`out/NAME-emulated`, `out/NAME-rig` on
@@ -213,16 +240,8 @@ fn sweep_names() -> Result<Vec<String>> {
     ron_stems("scenarios/sweeps")
 }
 
-/// The release `softilc`, in `CARGO_TARGET_DIR` if that is set (relative to the workspace).
-fn release_binary() -> PathBuf {
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map_or_else(|| root().join("target"), |t| root().join(t));
-    target.join("release").join("softilc")
-}
-
 /// `cargo xtask sweep NAME [--jobs N] [--quiet]`: `softilc sweep scenarios/sweeps/NAME.ron
-/// --out out/sweep-NAME` with the release build.
+/// --out out/sweep-NAME`.
 fn sweep() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(2).collect();
     let mut passed: Vec<String> = Vec::new();
@@ -251,8 +270,7 @@ fn sweep() -> Result<()> {
     if !known.contains(name) {
         bail!("no sweep {name:?}; sweeps: {}", known.join(", "));
     }
-    cargo(&["build", "--release", "--quiet", "-p", "softilc"])?;
-    let bin = release_binary();
+    let bin = build_softilc(passed.iter().any(|a| a == "--quiet"))?;
     let status = Command::new(&bin)
         .args([
             "sweep",
@@ -366,14 +384,14 @@ fn results() -> Result<()> {
         .filter(|n| main_run(n, "ilc").is_some_and(|r| r.converged))
         .collect();
     claims.push_str(&format!(
-        "| the controller converges on every case | {} | default ILC meets its tolerance on {} of {} scenarios ({}) |\n",
+        "| the controller converges on every case | {} | default ILC meets its tolerance on {} of {} scenarios{} |\n",
         if converged.len() == summaries.len() { "yes" } else { "no" },
         converged.len(),
         summaries.len(),
         {
             let open: Vec<String> = summaries.keys().filter(|n| !converged.contains(n)).cloned().collect();
             let verb = if open.len() == 1 { " does not" } else { " do not" };
-            open.join(", ") + verb
+            if open.is_empty() { String::new() } else { format!(" ({}{verb})", open.join(", ")) }
         }
     ));
     let (mb, zero) = (

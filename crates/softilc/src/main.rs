@@ -7,6 +7,23 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// `println!` that returns an error instead of panicking, and stops quietly when the reader
+/// has gone (`softilc check … | head`).
+macro_rules! out {
+    ($($arg:tt)*) => {
+        write_line(format_args!($($arg)*))?
+    };
+}
+
+fn write_line(line: std::fmt::Arguments) -> Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match writeln!(stdout, "{line}") {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        r => r.context("writing to stdout"),
+    }
+}
+
 #[derive(Parser)]
 #[command(
     name = "softilc",
@@ -20,6 +37,22 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Load and validate scenario files without running them: one line each (robot, samples,
+    /// trials), or an error naming the file and field.
+    Check {
+        /// Scenario files (RON).
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+        /// One JSON object per line instead of text (with `cost`, a relative run cost).
+        #[arg(long)]
+        json: bool,
+    },
+    /// List the robot files in a folder: degrees of freedom, inputs, tip position at rest.
+    Robots {
+        /// Folder of robot files (RON).
+        #[arg(default_value = "scenarios/robots")]
+        folder: PathBuf,
+    },
     /// Evaluate the model of a robot at one state: M, C, G, K, D, A, tip pose and Jacobian, energies.
     Model {
         /// Robot file (RON), e.g. scenarios/robots/two-pcc-upright.ron.
@@ -232,8 +265,108 @@ fn interrupt_flag() -> Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
+/// What `softilc check` reports of one scenario.
+#[derive(serde::Serialize)]
+struct ScenarioCheck {
+    file: String,
+    scenario: String,
+    robot: String,
+    dof: usize,
+    inputs: usize,
+    samples: usize,
+    /// Learning runs (the controller and its variants) and a PD baseline.
+    controllers: usize,
+    baseline: bool,
+    max_iterations: usize,
+    speed_series: usize,
+    /// samples × trials × series × dof²: only to order runs, longest first.
+    cost: usize,
+}
+
+fn check(path: &std::path::Path) -> Result<ScenarioCheck> {
+    let s = softilc::load_scenario(path)?;
+    let samples = (s.trajectory().duration() / s.spec.simulation.sample_period).round() as usize;
+    let controllers = s.controllers().len();
+    let baseline = s.baseline().is_some();
+    let trials = controllers * s.spec.stop.max_iterations + usize::from(baseline);
+    let series = s.spec.speed_series.len().max(1);
+    let dof = s.robot.model.dof();
+    Ok(ScenarioCheck {
+        file: path.display().to_string(),
+        scenario: s.spec.name.clone(),
+        robot: s.robot.name.clone(),
+        dof,
+        inputs: s.robot.model.inputs(),
+        samples,
+        controllers,
+        baseline,
+        max_iterations: s.spec.stop.max_iterations,
+        speed_series: s.spec.speed_series.len(),
+        cost: samples * trials * series * dof * dof,
+    })
+}
+
+fn robots(folder: &std::path::Path) -> Result<()> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(folder)
+        .with_context(|| format!("reading {}", folder.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    paths.sort();
+    out!("{:<30} {:>3} {:>3}  tip at rest (m)", "robot", "n", "m");
+    for path in paths {
+        let robot = softilc::load_robot(&path)?;
+        let q = vec![0.0; robot.model.dof()];
+        let tip = robot.model.chain().tip_pose(&q).position;
+        out!(
+            "{:<30} {:>3} {:>3}  [{:.4}, {:.4}, {:.4}]",
+            robot.name,
+            robot.model.dof(),
+            robot.model.inputs(),
+            tip.x,
+            tip.y,
+            tip.z
+        );
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Check { scenarios, json } => {
+            let mut failed = 0;
+            for path in &scenarios {
+                match check(path) {
+                    Ok(c) if json => out!(
+                        "{}",
+                        serde_json::to_string(&c).context("serialising the check")?
+                    ),
+                    Ok(c) => out!(
+                        "{}: ok: {} on {} ({} dof, {} inputs), {} samples, {} controller(s){} × {} trials",
+                        c.file,
+                        c.scenario,
+                        c.robot,
+                        c.dof,
+                        c.inputs,
+                        c.samples,
+                        c.controllers,
+                        if c.baseline { " and PD" } else { "" },
+                        c.max_iterations
+                    ),
+                    Err(e) => {
+                        failed += 1;
+                        eprintln!("error: {e:#}");
+                    }
+                }
+            }
+            if failed > 0 {
+                anyhow::bail!(
+                    "{failed} of {} scenario(s) failed the check",
+                    scenarios.len()
+                );
+            }
+        }
+        Command::Robots { folder } => robots(&folder)?,
         Command::Model {
             robot,
             q,
@@ -245,12 +378,12 @@ fn run(cli: Cli) -> Result<()> {
             let report = softilc::evaluate(&robot, &q, qdot.as_deref(), u.as_deref())
                 .with_context(|| format!("evaluating robot {}", robot.name))?;
             if json {
-                println!(
+                out!(
                     "{}",
                     serde_json::to_string(&report).context("serialising the report")?
                 );
             } else {
-                print!("{}", report.to_text());
+                out!("{}", report.to_text().trim_end());
             }
         }
         Command::Emulate {

@@ -1,4 +1,4 @@
-//! The `softilc model` command: its JSON contract and its errors.
+//! The `softilc model`, `check` and `robots` commands: their contracts and their errors.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -161,4 +161,90 @@ fn every_shipped_robot_loads_and_evaluates() {
         count += 1;
     }
     assert!(count >= 5);
+}
+
+/// `softilc check` validates every shipped scenario without running it, one JSON line each
+/// (xtask orders `experiment all` by its `cost`), and a bad file fails the command, named.
+#[test]
+fn check_reports_each_scenario_and_names_a_bad_file() {
+    let scenarios: Vec<String> =
+        std::fs::read_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios"))
+            .expect("scenarios folder")
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+            .map(|p| {
+                format!(
+                    "scenarios/{}",
+                    p.file_name().unwrap_or_default().to_string_lossy()
+                )
+            })
+            .collect();
+    assert!(scenarios.len() >= 10, "{scenarios:?}");
+    let out = softilc()
+        .arg("check")
+        .arg("--json")
+        .args(&scenarios)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect();
+    assert_eq!(lines.len(), scenarios.len());
+    let disturbance = lines
+        .iter()
+        .find(|c| c["scenario"] == "disturbance")
+        .expect("disturbance checked");
+    // 3 s at 10 ms, the ΔPCC arm's 3 coordinates, 2 controllers × 10 trials, no PD.
+    assert_eq!(disturbance["samples"], 300);
+    assert_eq!(disturbance["dof"], 3);
+    assert_eq!(disturbance["cost"], 300 * 2 * 10 * 9);
+
+    let dir = std::env::temp_dir().join(format!("softilc-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let bad = dir.join("no-robot.ron");
+    std::fs::write(&bad, "Scenario(name: \"x\")\n").expect("write");
+    let out = softilc()
+        .args(["check", "scenarios/track.ron"])
+        .arg(&bad)
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stdout.contains("scenarios/track.ron: ok"), "{stdout}");
+    assert!(
+        stderr.contains("no-robot.ron") && stderr.contains("robot"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("1 of 2 scenario(s) failed"), "{stderr}");
+}
+
+/// `softilc robots` lists every robot file with its size; a missing folder is an error.
+#[test]
+fn robots_lists_the_shipped_robots() {
+    let out = softilc().arg("robots").output().expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rig = text
+        .lines()
+        .find(|l| l.starts_with("rig-delta-pcc "))
+        .expect("the rig twin is listed");
+    let fields: Vec<&str> = rig.split_whitespace().collect();
+    assert_eq!(&fields[1..3], &["3", "4"], "{rig}");
+    let out = softilc()
+        .args(["robots", "no/such/folder"])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/folder"));
 }
