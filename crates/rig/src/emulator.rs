@@ -82,11 +82,11 @@ struct Readings {
 
 impl Readings {
     fn of(arm: &mut EmulatedArm) -> Self {
+        let tendons = arm.currents().len();
         let mut readings = Self {
-            angles: vec![0.0; arm.currents().len()],
-            rates: vec![0.0; arm.currents().len()],
-            currents: Vec::new(),
-            quaternion: [1.0, 0.0, 0.0, 0.0],
+            angles: vec![0.0; tendons],
+            rates: vec![0.0; tendons],
+            ..Self::default()
         };
         readings.update(arm);
         readings

@@ -640,13 +640,13 @@ impl RunContext<'_> {
             law,
             initial_guess: guess,
         } = setup;
+        let trial_domain = law.gain.is_trial_domain();
         // σ̄ ≥ 1 warns only for the pointwise laws with an acceleration term (eq. 27).
-        let acceleration_weight = if law.gain.is_trial_domain() {
+        let acceleration_weight = if trial_domain {
             0.0
         } else {
             law.acceleration_weight
         };
-        let trial_domain = law.gain.is_trial_domain();
         let learner = Learner {
             model: self.model.clone(),
             law,

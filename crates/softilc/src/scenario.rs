@@ -251,32 +251,6 @@ fn unit_step() -> f64 {
 /// unit²): docs/learning.md, "Norm-optimal ILC", gives how it was chosen.
 pub const DEFAULT_INPUT_WEIGHT: f64 = 1e-4;
 
-impl GainValue {
-    fn weights(&self, len: usize) -> DVector<f64> {
-        match self {
-            GainValue::Uniform(k) => DVector::from_element(len, *k),
-            GainValue::PerOutput(k) => DVector::from_column_slice(k),
-        }
-    }
-
-    fn check_weights(&self, what: &str, len: usize, of: &str) -> Result<(), String> {
-        let values: Vec<f64> = match self {
-            GainValue::Uniform(k) => vec![*k],
-            GainValue::PerOutput(k) if k.len() != len => {
-                return Err(format!(
-                    "{what} has {} weights, the {of} has {len} components",
-                    k.len()
-                ));
-            }
-            GainValue::PerOutput(k) => k.clone(),
-        };
-        match values.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
-            Some(w) => Err(format!("{what} weights must be finite and > 0 (got {w})")),
-            None => Ok(()),
-        }
-    }
-}
-
 impl GainSpec {
     fn check(&self, what: &str, outputs: usize, controls: usize) -> Result<(), String> {
         match self {
@@ -424,6 +398,28 @@ impl GainValue {
         match self {
             GainValue::Uniform(k) => *k,
             GainValue::PerOutput(k) => k.get(i).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// One weight per component of `len` (checked by `check_weights` first).
+    fn weights(&self, len: usize) -> DVector<f64> {
+        DVector::from_fn(len, |i, _| self.component(i))
+    }
+
+    fn check_weights(&self, what: &str, len: usize, of: &str) -> Result<(), String> {
+        let values: Vec<f64> = match self {
+            GainValue::Uniform(k) => vec![*k],
+            GainValue::PerOutput(k) if k.len() != len => {
+                return Err(format!(
+                    "{what} has {} weights, the {of} has {len} components",
+                    k.len()
+                ));
+            }
+            GainValue::PerOutput(k) => k.clone(),
+        };
+        match values.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
+            Some(w) => Err(format!("{what} weights must be finite and > 0 (got {w})")),
+            None => Ok(()),
         }
     }
 
