@@ -276,6 +276,46 @@ impl LearningModel {
         }
     }
 
+    /// The output components that hold one segment's bending plane and bend, `(φ, θ)` index
+    /// pairs of `y`: every Pcc segment's under `Identity`, the single segment's `(φ, Σθ)`
+    /// under `Sum` on a one-segment Pcc or Poly chain. The trial-domain laws measure these in
+    /// the bend's Cartesian chart (`θ cos φ, θ sin φ`), where straight is not singular.
+    pub fn bend_planes(&self) -> Vec<(usize, usize)> {
+        let chain = self.model.chain();
+        let is_pcc =
+            |s: &kinematics::Segment| s.parametrization() == kinematics::Parametrization::Pcc;
+        match &self.output {
+            OutputMap::Identity => (0..chain.segments().len())
+                .filter(|&i| is_pcc(&chain.segments()[i]))
+                .map(|i| {
+                    let start = chain.coordinates(i).start;
+                    (start, start + 1)
+                })
+                .collect(),
+            OutputMap::Sum if chain.segments().len() == 1 => {
+                let has_phi = !matches!(
+                    chain.segments()[0].parametrization(),
+                    kinematics::Parametrization::DeltaPcc { .. }
+                );
+                if has_phi { vec![(0, 1)] } else { Vec::new() }
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// The error the trial-domain laws weigh with `Q`: `g(y_d) − g(y)` per sample, `g` the
+    /// bend's Cartesian chart on [`Self::bend_planes`] and the identity elsewhere (so it is
+    /// `y_d − y` on models without a bending plane in `y`).
+    pub fn trial_cost_error(&self, reference: &Reference, trial: &TrialData) -> Vec<DVector<f64>> {
+        let planes = self.bend_planes();
+        reference
+            .y
+            .iter()
+            .zip(&trial.y)
+            .map(|(yd, y)| bend_chart(&planes, yd) - bend_chart(&planes, y))
+            .collect()
+    }
+
     /// `q` with every straight Pcc or Poly segment (all curvature coefficients below
     /// [`MODEL_MIN_BEND`]) bent by `θ_0 = ±MODEL_MIN_BEND` (sign kept, 0 → +).
     pub(crate) fn away_from_singularity(&self, q: &[f64]) -> Vec<f64> {
@@ -347,6 +387,34 @@ pub struct Update {
     pub plant_contraction: Option<f64>,
     /// The trial-domain laws' prediction of trial j+1's error, `e_j − G δu` (linear model).
     pub predicted_error: Option<Vec<DVector<f64>>>,
+    /// The trial-domain laws' predicted `‖ε_{j+1}‖²_Q`, `ε` the error in the chart they weigh
+    /// ([`LearningModel::trial_cost_error`]).
+    pub predicted_cost: Option<f64>,
+}
+
+/// `y` with each `(φ, θ)` pair of `planes` replaced by `(θ cos φ, θ sin φ)`.
+fn bend_chart(planes: &[(usize, usize)], y: &DVector<f64>) -> DVector<f64> {
+    let mut z = y.clone();
+    for &(a, b) in planes {
+        let (phi, theta) = (y[a], y[b]);
+        z[a] = theta * phi.cos();
+        z[b] = theta * phi.sin();
+    }
+    z
+}
+
+/// `∂(bend_chart)/∂y` at `y`.
+fn bend_chart_jacobian(planes: &[(usize, usize)], y: &DVector<f64>) -> DMatrix<f64> {
+    let mut j = DMatrix::identity(y.len(), y.len());
+    for &(a, b) in planes {
+        let (phi, theta) = (y[a], y[b]);
+        let (sin, cos) = phi.sin_cos();
+        j[(a, a)] = -theta * sin;
+        j[(a, b)] = cos;
+        j[(b, a)] = theta * cos;
+        j[(b, b)] = sin;
+    }
+    j
 }
 
 /// `m⁺`: the inverse of a square regular matrix by LU, `(mᵀm)⁻¹mᵀ` of a full-column-rank tall
@@ -504,6 +572,7 @@ impl LearningLaw {
             contraction,
             plant_contraction,
             predicted_error: None,
+            predicted_cost: None,
         })
     }
 
@@ -518,26 +587,49 @@ impl LearningLaw {
     ) -> Result<Update, LawError> {
         let error = crate::metrics::tracking_error(reference, trial);
         let lin = model.linearise(&reference.time, trial, input, model.input_hold)?;
+        let planes = model.bend_planes();
+        // Weigh the error in the bend's chart: ∂g/∂y at the measured output times C_k.
+        let (cost_error, cost_lin) = if planes.is_empty() {
+            (error.clone(), None)
+        } else {
+            let mut chart = lin.clone();
+            for (c, y) in chart.c.iter_mut().zip(&trial.y) {
+                *c = bend_chart_jacobian(&planes, y) * &*c;
+            }
+            (model.trial_cost_error(reference, trial), Some(chart))
+        };
+        let cost_lin_ref = cost_lin.as_ref().unwrap_or(&lin);
         let (step, q) = match &self.gain {
             LearningGain::NormOptimal {
                 output_weights,
                 input_weights,
             } => (
-                lin.norm_optimal(output_weights, input_weights, &error)?,
+                cost_lin_ref.norm_optimal(output_weights, input_weights, &cost_error)?,
                 output_weights,
             ),
             LearningGain::Gradient {
                 step,
                 output_weights,
-            } => (lin.gradient(output_weights, *step, &error)?, output_weights),
+            } => (
+                cost_lin_ref.gradient(output_weights, *step, &cost_error)?,
+                output_weights,
+            ),
             _ => unreachable!("called for trial-domain laws only"),
         };
         let q_norm = |e: &[DVector<f64>]| crate::trial_domain::q_norm_squared(q, e);
-        let before = q_norm(&error);
+        let before = q_norm(&cost_error);
+        let predicted_cost = q_norm(&step.predicted_error);
         let contraction = if before > 0.0 {
-            (q_norm(&step.predicted_error) / before).sqrt()
+            (predicted_cost / before).sqrt()
         } else {
             0.0
+        };
+        // The prediction in the output's own coordinates, for the report.
+        let predicted_error = if cost_lin.is_some() {
+            let response = lin.response(&step.input_change);
+            error.iter().zip(&response).map(|(e, dy)| e - dy).collect()
+        } else {
+            step.predicted_error
         };
         Ok(Update {
             input: input
@@ -547,7 +639,8 @@ impl LearningLaw {
                 .collect(),
             contraction,
             plant_contraction: None,
-            predicted_error: Some(step.predicted_error),
+            predicted_error: Some(predicted_error),
+            predicted_cost: Some(predicted_cost),
         })
     }
 }
@@ -587,5 +680,50 @@ pub fn initial_guess(
             }
             Ok(out)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `∂g/∂y` equals central differences of the chart, away from and at straight.
+    #[test]
+    fn the_bend_chart_jacobian_is_its_derivative() {
+        let planes = [(0, 1)];
+        for y in [[-0.7, 0.05, 1e-3], [2.0, -0.4, 0.0], [0.3, 0.0, -2e-3]] {
+            let y = DVector::from_row_slice(&y);
+            let jacobian = bend_chart_jacobian(&planes, &y);
+            let h = 1e-6;
+            for col in 0..3 {
+                let mut up = y.clone();
+                let mut down = y.clone();
+                up[col] += h;
+                down[col] -= h;
+                let numeric = (bend_chart(&planes, &up) - bend_chart(&planes, &down)) / (2.0 * h);
+                assert!(
+                    (numeric - jacobian.column(col)).amax() < 1e-9,
+                    "column {col} at {y}"
+                );
+            }
+        }
+    }
+
+    /// In the chart, φ ± 2π is no error, and a φ error at straight costs nothing: the point
+    /// is the same, though the PCC coordinates differ.
+    #[test]
+    fn the_bend_chart_sees_points_not_coordinates() {
+        let planes = [(0, 1)];
+        let y = DVector::from_row_slice(&[-1.2, 0.5, 1e-3]);
+        let turned = DVector::from_row_slice(&[-1.2 + std::f64::consts::TAU, 0.5, 1e-3]);
+        assert!((bend_chart(&planes, &y) - bend_chart(&planes, &turned)).amax() < 1e-15);
+        let straight = DVector::from_row_slice(&[-0.7, 0.0, 2e-3]);
+        let other_plane = DVector::from_row_slice(&[1.9, 0.0, 2e-3]);
+        assert_eq!(
+            bend_chart(&planes, &straight),
+            bend_chart(&planes, &other_plane)
+        );
+        // δL and components outside the planes pass through.
+        assert_eq!(bend_chart(&planes, &y)[2], 1e-3);
     }
 }

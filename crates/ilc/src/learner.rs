@@ -156,9 +156,10 @@ impl Learner {
             };
             converged = measure < self.stop.tolerance;
             let last = converged || j + 1 >= self.stop.max_iterations;
-            let rejected = safeguard
-                .as_mut()
-                .is_some_and(|g| !g.judge(&error, &input, &trial));
+            let rejected = safeguard.as_mut().is_some_and(|g| {
+                let cost_error = self.model.trial_cost_error(&self.reference, &trial);
+                !g.judge(&cost_error, &input, &trial)
+            });
             let update = if last {
                 None
             } else {
@@ -208,8 +209,8 @@ impl Learner {
                 .predicted_error
                 .as_ref()
                 .map(|e| error_metrics(&self.reference.time, e, self.lambda).rms);
-            if let (Some(g), Some(e)) = (safeguard.as_mut(), update.predicted_error.as_ref()) {
-                g.expected = Some(g.q_norm2(e));
+            if let Some(g) = safeguard.as_mut() {
+                g.expected = update.predicted_cost;
             }
             let next = match &self.q_filter {
                 Some(q) => q.apply(&update.input),

@@ -206,3 +206,42 @@ fn bad_weights_are_clear_errors() {
         );
     }
 }
+
+/// Which outputs the trial-domain laws weigh in the bend's chart: a PCC segment's `(φ, θ)`
+/// (Regulation's model), a one-segment Poly's `(φ, Σθ)`, and nothing on ΔPCC (already
+/// Cartesian) or on 2PCC's sums (`Σφ` is no bending plane).
+#[test]
+fn the_bend_chart_applies_where_y_holds_a_bending_plane() {
+    let planes = |file: &str| {
+        load_scenario(&repo().join("scenarios").join(file))
+            .expect("scenario")
+            .learning_model()
+            .bend_planes()
+    };
+    assert_eq!(planes("regulation.ron"), vec![(0, 1)]);
+    assert_eq!(planes("sim-poly.ron"), vec![(0, 1)]);
+    assert_eq!(planes("track.ron"), Vec::<(usize, usize)>::new());
+    assert_eq!(planes("sim-2pcc.ron"), Vec::<(usize, usize)>::new());
+}
+
+/// Regulation (the PCC model over the ΔPCC arm, which relaxes through straight in trial 0)
+/// learned by norm-optimal ILC, its shipped variant: ‖e(t_f)‖ below the 0.03 tolerance. In
+/// PCC coordinates the law stalled at ‖e(t_f)‖ ≈ 1.05 (docs/learning.md, "Regulation").
+#[test]
+fn norm_optimal_regulates_through_straight() {
+    let mut scenario = load_scenario(&repo().join("scenarios/regulation.ron")).expect("scenario");
+    scenario.spec.variants.retain(|v| v.name == "norm-optimal");
+    assert_eq!(scenario.spec.variants.len(), 1, "the shipped variant");
+    let dir = temp("regulation");
+    let summary = run_scenario(&scenario, &RunOptions::simulated(dir.clone(), true)).expect("run");
+    let run = summary
+        .runs
+        .iter()
+        .find(|r| r.controller == "norm-optimal")
+        .expect("the variant ran");
+    let finals: Vec<f64> = run.per_iteration.iter().map(|r| r.final_error).collect();
+    assert!(run.converged, "‖e(t_f)‖ per trial: {finals:?}");
+    assert!(*finals.last().expect("trials") < 0.03, "{finals:?}");
+    assert!(finals.len() <= 10, "converged late: {finals:?}");
+    let _ = std::fs::remove_dir_all(dir);
+}
