@@ -159,13 +159,13 @@ impl Emulator {
         {
             let shared = shared.clone();
             let ids = config.ids.clone();
-            threads.push(spawn("emulator-motors", move || {
+            threads.push(spawn_device("emulator-motors", move || {
                 motors(&shared, motor_master, motor_slave, bus, &ids)
             })?);
         }
         {
             let shared = shared.clone();
-            threads.push(spawn("emulator-imu", move || {
+            threads.push(spawn_device("emulator-imu", move || {
                 sensor(&shared, imu_master, imu_slave, imu)
             })?);
         }
@@ -249,6 +249,17 @@ impl Pusher {
 
 fn spawn(name: &str, f: impl FnOnce() + Send + 'static) -> std::io::Result<JoinHandle<()>> {
     std::thread::Builder::new().name(name.into()).spawn(f)
+}
+
+/// A device thread (it answers its port), at [`crate::DEVICE_PRIORITY`] where the process may
+/// (the trial loop's note says whether it may). The physics stays an ordinary thread: it
+/// computes for most of each sub-step when the arm is stiff, and the devices answer from its
+/// last published readings, never waiting for it.
+fn spawn_device(name: &str, f: impl FnOnce() + Send + 'static) -> std::io::Result<JoinHandle<()>> {
+    spawn(name, move || {
+        let _ = crate::realtime_thread(crate::DEVICE_PRIORITY);
+        f()
+    })
 }
 
 /// A pseudo-terminal pair: the master (ours) and the slave (the client's path), both raw.

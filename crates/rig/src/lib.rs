@@ -30,16 +30,56 @@ pub use setup::{Devices, RigPorts, open_devices, tendon_geometry};
 #[cfg(test)]
 mod tests;
 
+/// SCHED_FIFO priority of the emulated devices' threads: above the trial loop's, as real
+/// devices are other hardware and never wait for the host.
+pub const DEVICE_PRIORITY: u8 = 60;
+/// SCHED_FIFO priority of the trial loop: above every ordinary thread (learning updates,
+/// figures, other runs), which must not delay a cycle.
+pub const TRIAL_PRIORITY: u8 = 50;
+
+/// Runs the calling thread under SCHED_FIFO at `priority` (1–99), as real-time control loops
+/// do: a mostly sleeping thread then always wins its core back when it wakes. Without the
+/// privilege (`CAP_SYS_NICE`, or `ulimit -r`) the error says so; the caller runs on at the
+/// ordinary priority and notes it.
+pub fn realtime_thread(priority: u8) -> Result<(), String> {
+    use thread_priority::{
+        RealtimeThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy,
+        set_thread_priority_and_policy, thread_native_id,
+    };
+    let value = priority
+        .try_into()
+        .map_err(|e| format!("real-time priority {priority}: {e}"))?;
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    )
+    .map_err(|e| {
+        format!(
+            "no real-time priority (SCHED_FIFO {priority}: {e:?}): a busy machine can delay a cycle; allow it with CAP_SYS_NICE or `ulimit -r`"
+        )
+    })
+}
+
 /// Locks the process's memory, now and from now on (`mlockall`), as real-time control
 /// processes do: a page the kernel dropped (proactive reclaim pages out code untouched for a
 /// second or two) costs a fault from disk when touched again, and such faults stalled trials
 /// on the emulators by 100–130 ms, past the motors' 100 ms watchdog. An error (no
 /// `CAP_IPC_LOCK`, `ulimit -l` too low) says so; the caller runs on and notes it.
+///
+/// The lock is taken once per process and every later call returns the first call's result:
+/// `MCL_FUTURE` already covers what is mapped afterwards, and locking again faults in every
+/// mapping while holding the address space, which stalled the other sessions' running trials.
 pub fn lock_memory() -> Result<(), String> {
     use nix::sys::mman::{MlockAllFlags, mlockall};
-    mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE).map_err(|e| {
-        format!(
-            "memory not locked (mlockall: {e}): a page fault can stall a trial; allow it with CAP_IPC_LOCK or a higher `ulimit -l`"
-        )
-    })
+    static LOCKED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    LOCKED
+        .get_or_init(|| {
+            mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE).map_err(|e| {
+                format!(
+                    "memory not locked (mlockall: {e}): a page fault can stall a trial; allow it with CAP_IPC_LOCK or a higher `ulimit -l`"
+                )
+            })
+        })
+        .clone()
 }

@@ -212,6 +212,8 @@ pub struct Rig<M: TendonMotorBus, S: OrientationSensor> {
     faulted: Option<String>,
     /// When the motors were last commanded (their watchdog counts from there).
     last_command: Option<Instant>,
+    /// Whether the log says yet if the trial loop runs at real-time priority.
+    priority_noted: bool,
 }
 
 impl<M: TendonMotorBus, S: OrientationSensor> std::fmt::Debug for Rig<M, S> {
@@ -282,6 +284,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
             config,
             interrupt: Arc::new(AtomicBool::new(false)),
             on_trial_start: None,
+            priority_noted: false,
             log: Arc::new(Mutex::new(RigLog::default())),
             states: vec![MotorState::default(); m],
             pulleys: vec![0.0; m],
@@ -577,14 +580,39 @@ fn timing_of(iteration: usize, starts: &[f64], ts: f64, work: f64, overruns: usi
     }
 }
 
-impl<M: TendonMotorBus, S: OrientationSensor> Plant for Rig<M, S> {
+impl<M: TendonMotorBus + Send, S: OrientationSensor + Send> Plant for Rig<M, S> {
     fn trial(
         &mut self,
         iteration: usize,
         feedforward: &[DVector<f64>],
         feedback: Option<PdGains>,
     ) -> Result<TrialData, PlantError> {
-        let result = self.run_trial(iteration, feedforward, feedback);
+        // The trial loop on a thread of its own at real-time priority, so that the caller's
+        // thread (learning updates, figures) stays ordinary.
+        let result = std::thread::scope(|scope| {
+            let looped = scope.spawn(|| {
+                let priority = crate::realtime_thread(crate::TRIAL_PRIORITY);
+                if !self.priority_noted {
+                    self.priority_noted = true;
+                    lock(&self.log).notes.push(priority.map_or_else(
+                        |e| e,
+                        |()| {
+                            format!(
+                                "trial loop at real-time priority (SCHED_FIFO {}, devices' threads {})",
+                                crate::TRIAL_PRIORITY,
+                                crate::DEVICE_PRIORITY
+                            )
+                        },
+                    ));
+                }
+                self.run_trial(iteration, feedforward, feedback)
+            });
+            looped.join().unwrap_or_else(|_| {
+                Err(Fault(format!(
+                    "iteration {iteration}: the trial loop panicked"
+                )))
+            })
+        });
         // Torque off at the end of every trial, whatever happened.
         let off = self.motors.set_torque(false);
         match (result, off) {

@@ -1,16 +1,43 @@
 //! The whole hardware path against the emulators, in real time: drivers, pseudo-terminals,
 //! the emulated motors and IMU backed by the twin, the trial runner and its safety stops.
-//! Each test takes real seconds (trials run at 100 Hz). The end-to-end learning run has the
-//! machine to itself; the three short fault runs share it, side by side.
+//! Each test takes real seconds (trials run at 100 Hz) and mostly waits on the clock, so this
+//! file has its own harness (libtest-mimic: the same command line as libtest) that runs all
+//! four side by side: libtest would run two at a time on two cores, 87 s instead of 52.
 
+use libtest_mimic::{Arguments, Trial};
 use softilc::{HardwareTarget, RunOptions, Summary};
 use std::path::PathBuf;
-use std::sync::RwLock;
 use std::time::Duration;
 
-/// Held exclusively by the end-to-end run, shared by the fault runs: side by side with them,
-/// the end-to-end run took 64 s instead of 52 and once ended on a motor reply timeout.
-static REAL_TIME: RwLock<()> = RwLock::new(());
+fn main() -> std::process::ExitCode {
+    let mut args = Arguments::from_args();
+    args.test_threads.get_or_insert(4);
+    let trial = |name: &'static str, check: fn()| {
+        Trial::test(name, move || {
+            check();
+            Ok(())
+        })
+    };
+    let trials = vec![
+        trial(
+            "disturbance_through_the_emulators_converges_like_the_simulation",
+            disturbance_through_the_emulators_converges_like_the_simulation,
+        ),
+        trial(
+            "motors_that_stop_answering_end_the_run_with_the_trials_so_far_saved",
+            motors_that_stop_answering_end_the_run_with_the_trials_so_far_saved,
+        ),
+        trial(
+            "an_imu_sending_garbage_ends_the_run_naming_the_imu",
+            an_imu_sending_garbage_ends_the_run_naming_the_imu,
+        ),
+        trial(
+            "a_single_dropped_reply_is_retried_and_the_run_goes_on",
+            a_single_dropped_reply_is_retried_and_the_run_goes_on,
+        ),
+    ];
+    libtest_mimic::run(&args, trials).exit_code()
+}
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -48,11 +75,7 @@ fn final_rms(s: &Summary) -> f64 {
 
 /// The end-to-end check: Disturbance learned through the emulated devices converges
 /// like the pure simulation (final RMS within 2× of it), at the scheduled rate.
-#[test]
 fn disturbance_through_the_emulators_converges_like_the_simulation() {
-    let _alone = REAL_TIME
-        .write()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let scenario = disturbance();
     let sim = softilc::run_scenario(&scenario, &RunOptions::simulated(temp_dir("sim"), true))
         .expect("simulated run");
@@ -113,9 +136,6 @@ fn fault_run(
     motor: Option<hardware::FaultPlan>,
     imu: Option<hardware::FaultPlan>,
 ) -> (Summary, PathBuf) {
-    let _shared = REAL_TIME
-        .read()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let mut scenario = disturbance();
     scenario.spec.stop.max_iterations = 3;
     let out = temp_dir(tag);
@@ -128,7 +148,6 @@ fn fault_run(
 /// starts in trial 1, after its settling.
 const MID_TRIAL_1: Duration = Duration::from_millis(12_500);
 
-#[test]
 fn motors_that_stop_answering_end_the_run_with_the_trials_so_far_saved() {
     let fault = hardware::FaultPlan {
         kind: hardware::FaultKind::Silence,
@@ -149,7 +168,6 @@ fn motors_that_stop_answering_end_the_run_with_the_trials_so_far_saved() {
     assert!(notes.iter().any(|n| n.contains("timeout")), "{notes:?}");
 }
 
-#[test]
 fn an_imu_sending_garbage_ends_the_run_naming_the_imu() {
     let fault = hardware::FaultPlan {
         kind: hardware::FaultKind::Garbage,
@@ -166,7 +184,6 @@ fn an_imu_sending_garbage_ends_the_run_naming_the_imu() {
     assert!(out.join("summary.json").exists());
 }
 
-#[test]
 fn a_single_dropped_reply_is_retried_and_the_run_goes_on() {
     let fault = hardware::FaultPlan {
         kind: hardware::FaultKind::DropReply,
