@@ -295,6 +295,3 @@ impl Actuation {
 
 /// Segments with up to this many coordinates are differentiated on the stack.
 const MAX_LOCAL_DOF: usize = 16;
-
-#[cfg(test)]
-mod tests;

@@ -1,5 +1,11 @@
-use super::*;
-use kinematics::{Parametrization, Segment};
+//! Tendon actuation through the public API: `P` inverts the wrench map, tip and routed tendons
+//! agree where they must, the tension distribution meets what it can within the limits and
+//! reports what it cannot, and `A(q)` is the virtual work of the tip forces. (Integration
+//! tests: a unit-test build would compile the crate again at opt-level 3.)
+
+use actuation::{Actuation, ActuationError, Tendons, TensionLimits};
+use kinematics::{Chain, Parametrization, Segment};
+use nalgebra::DMatrix;
 use proptest::prelude::*;
 
 fn one_segment(p: Parametrization) -> Chain {
