@@ -13,7 +13,8 @@
 //! the tests resolve, so the README's two commands build the tree once between them.
 //! - `results`: regenerates `docs/results.md` from `out/*/summary.json` (run `experiment all`
 //!   first): one row per scenario and the paper's Sec. V-D claims checked against the numbers;
-//!   and `out/index.html`, the same as a page linking every run's own `out/…/index.html`.
+//!   and `out/index.html` (`softilc index`), the same as a page linking every run's own
+//!   `out/…/index.html`.
 
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -563,101 +564,9 @@ fn results() -> Result<()> {
     let path = root().join("docs/results.md");
     std::fs::write(&path, &text).with_context(|| format!("writing {}", path.display()))?;
     eprintln!("wrote {}", path.display());
-    results_page(&text)
-}
-
-/// Text with `&`, `<`, `>`, `"` and `'` replaced by entities.
-fn escape_html(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-        .replace('\'', "&#39;")
-}
-
-/// The run folders under `out/` that have a page, relative to `out/`, grouped under a heading:
-/// every scenario's run, each duration of a speed series and each cell of the shipped sweeps.
-fn run_pages() -> Result<Vec<(String, Vec<String>)>> {
-    let out = root().join("out");
-    let mut runs = Vec::new();
-    let mut groups = Vec::new();
-    for name in scenario_names()? {
-        let summary: serde_json::Value =
-            std::fs::read_to_string(out.join(&name).join("summary.json"))
-                .ok()
-                .and_then(|text| serde_json::from_str(&text).ok())
-                .unwrap_or_default();
-        match summary["speed_series"].as_array() {
-            Some(points) => groups.push((
-                format!("{name} (speed series)"),
-                points
-                    .iter()
-                    .filter_map(|p| p["folder"].as_str())
-                    .map(|f| format!("{name}/{f}"))
-                    .collect(),
-            )),
-            None => runs.push(name),
-        }
-    }
-    groups.insert(0, ("Scenarios".to_owned(), runs));
-    for sweep in sweep_names()? {
-        let folder = format!("sweep-{sweep}");
-        // A sweep that has not been run has no cells to link.
-        let summary = sweep_summary(&sweep).unwrap_or_default();
-        let cells = summary["cells"]
-            .as_array()
-            .map(|cells| {
-                cells
-                    .iter()
-                    .filter_map(|c| c["folder"].as_str())
-                    .map(|f| format!("{folder}/{f}"))
-                    .collect()
-            })
-            .unwrap_or_default();
-        groups.push((format!("Sweep {sweep} (cells)"), cells));
-    }
-    Ok(groups)
-}
-
-/// `out/index.html`: `docs/results.md` (`markdown`) as a self-contained page, and a relative
-/// link to every run's own `index.html` (those not on disk are listed without one).
-fn results_page(markdown: &str) -> Result<()> {
-    use pulldown_cmark::{Options, Parser, html};
-    let mut body = String::new();
-    html::push_html(&mut body, Parser::new_ext(markdown, Options::ENABLE_TABLES));
-    let out = root().join("out");
-    let mut links = String::from("<section id=\"run-pages\"><h2>Run pages</h2>\n");
-    for (heading, folders) in run_pages()? {
-        links.push_str(&format!(
-            "<h3>{}</h3><ul class=\"runs\">\n",
-            escape_html(&heading)
-        ));
-        for folder in folders {
-            let page = format!("{folder}/index.html");
-            let folder = escape_html(&folder);
-            if out.join(&page).is_file() {
-                links.push_str(&format!(
-                    "<li><a href=\"{}\">{folder}</a></li>\n",
-                    escape_html(&page)
-                ));
-            } else {
-                links.push_str(&format!("<li>{folder} (no page: not run)</li>\n"));
-            }
-        }
-        links.push_str("</ul>\n");
-    }
-    links.push_str("</section>\n");
-    let style = "body{font-family:sans-serif;margin:1.5em auto;max-width:1100px;padding:0 1em;color:#222}\
-        code{background:#f3f3f3;padding:0 .2em}table{border-collapse:collapse;margin:.5em 0 1.5em}\
-        th,td{border:1px solid #ccc;padding:.2em .6em}th{background:#f3f3f3}\
-        ul.runs{columns:3;font-size:90%}";
-    let html = format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>softilc results</title><style>{style}</style></head><body>\n{body}{links}</body></html>\n"
-    );
-    let path = out.join("index.html");
-    std::fs::write(&path, html).with_context(|| format!("writing {}", path.display()))?;
-    eprintln!("wrote {}", path.display());
-    Ok(())
+    // The page version, through softilc (which renders Markdown for its run pages too).
+    let bin = build_softilc(true)?;
+    run_softilc(&bin, &["index", "--markdown", "docs/results.md", "out"])
 }
 
 /// A sweep's `summary.json` (`out/sweep-NAME/`), or an error saying how to make it.

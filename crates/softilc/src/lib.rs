@@ -20,6 +20,7 @@ pub mod figures;
 mod hardware_run;
 mod page;
 mod report;
+mod results_page;
 mod robot_file;
 mod run;
 mod scenario;
@@ -31,6 +32,7 @@ pub use hardware_run::{
     hw_command, tendon_drive,
 };
 pub use report::{EnergyReport, ModelReport, ReportError, evaluate};
+pub use results_page::write_results_index;
 pub use robot_file::{Robot, RobotFileError, RobotSpec, coordinate_names, load_robot, parse_robot};
 pub use run::{
     BaselineSummary, IterationSummary, OUT_OF_REACH_FRACTION, RunOptions, RunSummary, SpeedPoint,

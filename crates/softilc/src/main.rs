@@ -53,6 +53,19 @@ enum Command {
         #[arg(default_value = "scenarios/robots")]
         folder: PathBuf,
     },
+    /// Write OUT/index.html: a Markdown results file as one self-contained page, linking the
+    /// page of every run of the scenarios in SCENARIOS (and its sweeps/) found under OUT.
+    Index {
+        /// The Markdown file, e.g. docs/results.md.
+        #[arg(long)]
+        markdown: PathBuf,
+        /// The scenarios folder whose runs to link.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// The output folder the runs were written to.
+        #[arg(default_value = "out")]
+        out: PathBuf,
+    },
     /// Evaluate the model of a robot at one state: M, C, G, K, D, A, tip pose and Jacobian, energies.
     Model {
         /// Robot file (RON), e.g. scenarios/robots/two-pcc-upright.ron.
@@ -367,6 +380,14 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Robots { folder } => robots(&folder)?,
+        Command::Index {
+            markdown,
+            scenarios,
+            out,
+        } => {
+            let page = softilc::write_results_index(&markdown, &scenarios, &out)?;
+            eprintln!("wrote {}", page.display());
+        }
         Command::Model {
             robot,
             q,

@@ -248,3 +248,74 @@ fn robots_lists_the_shipped_robots() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/folder"));
 }
+
+/// `softilc index`: the Markdown rendered (a table becomes a table, `<` and `&` in text escaped),
+/// a run whose page is on disk linked, one without listed as not run, a sweep's cells linked
+/// under their own heading; a missing Markdown file is an error naming it.
+#[test]
+fn index_renders_the_results_and_links_every_run_page() {
+    let dir = std::env::temp_dir().join(format!("softilc-cli-index-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (scenarios, out) = (dir.join("scenarios"), dir.join("out"));
+    std::fs::create_dir_all(scenarios.join("sweeps")).expect("dir");
+    for file in ["ran.ron", "not-run.ron", "sweeps/gains.ron"] {
+        std::fs::write(scenarios.join(file), "()").expect("write");
+    }
+    std::fs::create_dir_all(out.join("ran")).expect("dir");
+    std::fs::write(out.join("ran/index.html"), "<html></html>").expect("write");
+    std::fs::create_dir_all(out.join("sweep-gains/kp-10")).expect("dir");
+    std::fs::write(
+        out.join("sweep-gains/summary.json"),
+        r#"{"cells": [{"folder": "kp-10"}]}"#,
+    )
+    .expect("write");
+    std::fs::write(out.join("sweep-gains/kp-10/index.html"), "<html></html>").expect("write");
+    let markdown = dir.join("results.md");
+    std::fs::write(
+        &markdown,
+        "# Results\n\n| case | RMS |\n|---|---|\n| a < b & c | 0.1 |\n",
+    )
+    .expect("write");
+    let run = softilc()
+        .arg("index")
+        .arg("--markdown")
+        .arg(&markdown)
+        .arg("--scenarios")
+        .arg(&scenarios)
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let page = std::fs::read_to_string(out.join("index.html")).expect("page written");
+    assert!(
+        page.contains("<table>") && page.contains("<td>0.1</td>"),
+        "{page}"
+    );
+    assert!(
+        page.contains("a &lt; b &amp; c"),
+        "text in a cell is escaped: {page}"
+    );
+    assert!(
+        page.contains("<a href=\"ran/index.html\">ran</a>"),
+        "{page}"
+    );
+    assert!(page.contains("not-run (no page: not run)"), "{page}");
+    assert!(page.contains("Sweep gains (cells)"), "{page}");
+    assert!(
+        page.contains("<a href=\"sweep-gains/kp-10/index.html\">"),
+        "{page}"
+    );
+    let missing = softilc()
+        .args(["index", "--markdown", "no-such-results.md"])
+        .arg(&out)
+        .output()
+        .expect("runs");
+    assert!(!missing.status.success());
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert!(stderr.contains("no-such-results.md"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
