@@ -291,3 +291,23 @@ fn the_devices_answer_while_the_physics_holds_the_arm() {
     });
     assert!(emulator.error().is_none());
 }
+
+/// The real-time priority is granted (the thread then runs under SCHED_FIFO) or the error
+/// names the privilege it lacks; an impossible priority is an error naming it.
+#[test]
+fn a_real_time_thread_is_granted_or_says_why_not() {
+    use thread_priority::{RealtimeThreadSchedulePolicy, ThreadSchedulePolicy};
+    std::thread::spawn(|| {
+        match crate::realtime_thread(crate::TRIAL_PRIORITY) {
+            Ok(()) => assert_eq!(
+                thread_priority::thread_schedule_policy().expect("policy"),
+                ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo)
+            ),
+            Err(e) => assert!(e.contains("CAP_SYS_NICE"), "{e}"),
+        }
+        let e = crate::realtime_thread(150).expect_err("above 99");
+        assert!(e.contains("150"), "{e}");
+    })
+    .join()
+    .expect("the thread ran its checks");
+}

@@ -109,6 +109,15 @@ fn disturbance_through_the_emulators_converges_like_the_simulation() {
         "the run says whether its memory is locked: {:?}",
         rig.notes
     );
+    assert_eq!(
+        rig.notes
+            .iter()
+            .filter(|n| n.contains("real-time priority"))
+            .count(),
+        1,
+        "the run says once whether its trial loop runs at real-time priority: {:?}",
+        rig.notes
+    );
     assert!(
         scenario.baseline().is_none(),
         "Disturbance has no PD baseline"
