@@ -282,8 +282,13 @@ impl LearningModel {
     /// the bend's Cartesian chart (`θ cos φ, θ sin φ`), where straight is not singular.
     pub fn bend_planes(&self) -> Vec<(usize, usize)> {
         let chain = self.model.chain();
-        let is_pcc =
-            |s: &kinematics::Segment| s.parametrization() == kinematics::Parametrization::Pcc;
+        // Poly of order 0 is PCC: one bend after φ.
+        let is_pcc = |s: &kinematics::Segment| {
+            matches!(
+                s.parametrization(),
+                kinematics::Parametrization::Pcc | kinematics::Parametrization::Poly { order: 0 }
+            )
+        };
         match &self.output {
             OutputMap::Identity => (0..chain.segments().len())
                 .filter(|&i| is_pcc(&chain.segments()[i]))
@@ -380,7 +385,9 @@ impl LearningModel {
 pub struct Update {
     /// `u_{j+1}` at every sample.
     pub input: Vec<DVector<f64>>,
-    /// `σ̄_j = sup_t ‖I − w Υ_j ∂h M⁻¹ A‖₂` of the model (eq. 27 for w = 1).
+    /// `σ̄_j = sup_t ‖I − w Υ_j ∂h M⁻¹ A‖₂` of the model (eq. 27 for w = 1); for the
+    /// trial-domain laws the linear model's predicted `‖ε_{j+1}‖_Q / ‖ε_j‖_Q`, in the chart
+    /// they weigh (`predicted_error` stays in `y`).
     pub contraction: f64,
     /// The same with the true plant's `∂ÿ/∂v` along the measured trial, when the trial
     /// carries it: what decides convergence when the model is wrong.
@@ -594,7 +601,14 @@ impl LearningLaw {
         } else {
             let mut chart = lin.clone();
             for (c, y) in chart.c.iter_mut().zip(&trial.y) {
-                *c = bend_chart_jacobian(&planes, y) * &*c;
+                // At the bend the model was linearised at: |θ| ≥ MODEL_MIN_BEND, as there.
+                let mut at = y.clone();
+                for &(_, b) in &planes {
+                    if at[b].abs() < MODEL_MIN_BEND {
+                        at[b] = MODEL_MIN_BEND.copysign(if at[b] == 0.0 { 1.0 } else { at[b] });
+                    }
+                }
+                *c = bend_chart_jacobian(&planes, &at) * &*c;
             }
             (model.trial_cost_error(reference, trial), Some(chart))
         };

@@ -44,8 +44,10 @@ pub struct IterationReport {
     /// computed (trial-domain laws only): next to `metrics.rms`, it shows how far the
     /// linearisation can be trusted.
     pub predicted_rms: Option<f64>,
-    /// Trial-domain laws: this trial's `‖e‖_Q` was above the best trial's, so the next update
-    /// starts again from the best trial's input, with the law made more cautious.
+    /// Trial-domain laws: this trial's `‖ε‖_Q` was above the best trial's, so the next update
+    /// starts again from the best trial's input, with the law made more cautious (`ε` the
+    /// error the law weighs: `LearningModel::trial_cost_error`, the bend's chart where `y`
+    /// holds a bending plane).
     pub rejected: bool,
     /// Samples in trial j.
     pub samples: usize,
@@ -60,7 +62,8 @@ pub struct LearningOutcome {
     pub iterations: Vec<IterationReport>,
     /// Whether the stop rule's tolerance was met.
     pub converged: bool,
-    /// The input of the last trial (of the best trial, for the trial-domain laws).
+    /// The input of the last trial (for the trial-domain laws that did not converge, of the
+    /// best trial by `‖ε‖_Q`, which the stop rule in `y` may rank otherwise).
     pub final_input: Vec<DVector<f64>>,
 }
 
@@ -237,7 +240,7 @@ impl Learner {
 }
 
 /// The trust region of the trial-domain laws (Levenberg–Marquardt on the trial): a trial whose
-/// `‖e‖²_Q` is above the best so far is rejected (the next update starts again from the best
+/// `‖ε‖²_Q` (the error in the chart the law weighs) is above the best so far is rejected (the next update starts again from the best
 /// trial, `caution` × 4); an accepted trial that achieved at least 3/4 of the predicted decrease
 /// halves `caution` (not below 1), one that achieved less than 1/4 doubles it.
 #[derive(Debug)]

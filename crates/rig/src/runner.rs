@@ -308,6 +308,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
     }
 
     /// Calls `hook(iteration)` when a trial's first sample is taken (the emulated operator).
+    /// It runs on the trial loop's thread, at its real-time priority: keep it short.
     pub fn on_trial_start(mut self, hook: impl FnMut(usize) + Send + 'static) -> Self {
         self.on_trial_start = Some(Box::new(hook));
         self
@@ -587,34 +588,46 @@ impl<M: TendonMotorBus + Send, S: OrientationSensor + Send> Plant for Rig<M, S> 
         feedforward: &[DVector<f64>],
         feedback: Option<PdGains>,
     ) -> Result<TrialData, PlantError> {
-        // The trial loop on a thread of its own at real-time priority, so that the caller's
-        // thread (learning updates, figures) stays ordinary.
-        let result = std::thread::scope(|scope| {
-            let looped = scope.spawn(|| {
-                let priority = crate::realtime_thread(crate::TRIAL_PRIORITY);
-                if !self.priority_noted {
-                    self.priority_noted = true;
-                    lock(&self.log).notes.push(priority.map_or_else(
-                        |e| e,
-                        |()| {
-                            format!(
-                                "trial loop at real-time priority (SCHED_FIFO {}, devices' threads {})",
-                                crate::TRIAL_PRIORITY,
-                                crate::DEVICE_PRIORITY
-                            )
-                        },
-                    ));
-                }
-                self.run_trial(iteration, feedforward, feedback)
-            });
-            looped.join().unwrap_or_else(|_| {
-                Err(Fault(format!(
-                    "iteration {iteration}: the trial loop panicked"
-                )))
-            })
+        // The trial loop, torque off included, on a thread of its own at real-time priority,
+        // so that the caller's thread (learning updates, figures) stays ordinary.
+        let looped = std::thread::scope(|scope| {
+            let spawned = std::thread::Builder::new()
+                .name("trial-loop".into())
+                .spawn_scoped(scope, || {
+                    let priority = crate::realtime_thread(crate::TRIAL_PRIORITY);
+                    if !self.priority_noted {
+                        self.priority_noted = true;
+                        lock(&self.log).notes.push(priority.map_or_else(
+                            |e| e,
+                            |()| {
+                                format!(
+                                    "trial loop at real-time priority (SCHED_FIFO {})",
+                                    crate::TRIAL_PRIORITY
+                                )
+                            },
+                        ));
+                    }
+                    let result = self.run_trial(iteration, feedforward, feedback);
+                    // Torque off at the end of every trial, whatever happened.
+                    (result, self.motors.set_torque(false))
+                });
+            match spawned {
+                Ok(handle) => handle.join().map_err(|panic| {
+                    let what = panic
+                        .downcast_ref::<String>()
+                        .map(String::as_str)
+                        .or_else(|| panic.downcast_ref::<&str>().copied())
+                        .unwrap_or("no message");
+                    format!("iteration {iteration}: the trial loop panicked ({what})")
+                }),
+                Err(e) => Err(format!(
+                    "iteration {iteration}: the trial loop's thread could not start ({e})"
+                )),
+            }
         });
-        // Torque off at the end of every trial, whatever happened.
-        let off = self.motors.set_torque(false);
+        // A loop that panicked or never started did not turn the torque off: do it here.
+        let (result, off) =
+            looped.unwrap_or_else(|message| (Err(Fault(message)), self.motors.set_torque(false)));
         match (result, off) {
             (Ok((data, timing)), Ok(())) => {
                 lock(&self.log).timings.push(timing);

@@ -303,11 +303,30 @@ fn a_real_time_thread_is_granted_or_says_why_not() {
                 thread_priority::thread_schedule_policy().expect("policy"),
                 ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo)
             ),
-            Err(e) => assert!(e.contains("CAP_SYS_NICE"), "{e}"),
+            // Only a missing privilege may refuse it (EPERM, `OS(1)`).
+            Err(e) => assert!(e.contains("OS(1)") && e.contains("CAP_SYS_NICE"), "{e}"),
         }
         let e = crate::realtime_thread(150).expect_err("above 99");
         assert!(e.contains("150"), "{e}");
     })
     .join()
     .expect("the thread ran its checks");
+}
+
+/// A trial loop that panics (here in the trial-start hook, with torque on) still ends with
+/// torque off, and the error says it panicked and why.
+#[test]
+fn a_panicking_trial_loop_ends_with_torque_off() {
+    let mut rig = rig(0.0, None).on_trial_start(|_| panic!("hook failed on purpose"));
+    let e = rig
+        .trial(0, &input(20), None)
+        .expect_err("the loop panicked");
+    assert!(
+        e.0.contains("panicked") && e.0.contains("hook failed on purpose"),
+        "{e}"
+    );
+    assert!(e.0.contains("torque off"), "{e}");
+    assert!(torque_on(&mut rig).iter().all(|&on| !on));
+    // The rig runs no further trial after the fault.
+    assert!(rig.trial(1, &input(20), None).is_err());
 }

@@ -1,24 +1,58 @@
 //! The whole hardware path against the emulators, in real time: drivers, pseudo-terminals,
 //! the emulated motors and IMU backed by the twin, the trial runner and its safety stops.
 //! Each test takes real seconds (trials run at 100 Hz) and mostly waits on the clock, so this
-//! file has its own harness (libtest-mimic: the same command line as libtest) that runs all
-//! four side by side: libtest would run two at a time on two cores, 87 s instead of 52.
+//! file has its own harness (libtest-mimic: libtest's command line) that runs all four side
+//! by side where the trial loops get real-time priority: libtest would run two at a time on
+//! two cores, 87 s instead of 52. Without the priority they run one at a time, as side by side
+//! they starve each other (docs/rig.md).
 
 use libtest_mimic::{Arguments, Trial};
 use softilc::{HardwareTarget, RunOptions, Summary};
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// Options of libtest's command line that take a value (the word after them is no filter).
+const VALUED: [&str; 6] = [
+    "--test-threads",
+    "--logfile",
+    "--skip",
+    "--color",
+    "--format",
+    "-Z",
+];
+
 fn main() -> std::process::ExitCode {
-    let mut args = Arguments::from_args();
-    args.test_threads.get_or_insert(4);
+    // libtest takes any number of filters, libtest-mimic one: keep the first for it and apply
+    // them all here, so that `cargo test --workspace -- a b` works as in every other binary.
+    let mut filters = Vec::new();
+    let mut rest = Vec::new();
+    let mut words = std::env::args();
+    rest.extend(words.next());
+    while let Some(word) = words.next() {
+        if VALUED.contains(&word.as_str()) {
+            rest.push(word);
+            rest.extend(words.next());
+        } else if word.starts_with('-') {
+            rest.push(word);
+        } else {
+            filters.push(word);
+        }
+    }
+    let mut args = Arguments::from_iter(rest);
+    let exact = args.exact;
+    if args.test_threads.is_none() {
+        args.test_threads = std::env::var("RUST_TEST_THREADS")
+            .ok()
+            .and_then(|n| n.parse().ok())
+            .or(Some(if real_time_granted() { 4 } else { 1 }));
+    }
     let trial = |name: &'static str, check: fn()| {
         Trial::test(name, move || {
             check();
             Ok(())
         })
     };
-    let trials = vec![
+    let trials: Vec<Trial> = vec![
         trial(
             "disturbance_through_the_emulators_converges_like_the_simulation",
             disturbance_through_the_emulators_converges_like_the_simulation,
@@ -35,8 +69,27 @@ fn main() -> std::process::ExitCode {
             "a_single_dropped_reply_is_retried_and_the_run_goes_on",
             a_single_dropped_reply_is_retried_and_the_run_goes_on,
         ),
-    ];
+    ]
+    .into_iter()
+    .filter(|t| {
+        filters.is_empty()
+            || filters.iter().any(|f| {
+                if exact {
+                    t.name() == f
+                } else {
+                    t.name().contains(f.as_str())
+                }
+            })
+    })
+    .collect();
     libtest_mimic::run(&args, trials).exit_code()
+}
+
+/// Whether a thread of this process may run at the trial loop's real-time priority.
+fn real_time_granted() -> bool {
+    std::thread::spawn(|| rig::realtime_thread(rig::TRIAL_PRIORITY).is_ok())
+        .join()
+        .unwrap_or(false)
 }
 
 fn repo() -> PathBuf {

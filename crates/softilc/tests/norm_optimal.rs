@@ -245,3 +245,67 @@ fn norm_optimal_regulates_through_straight() {
     assert!(finals.len() <= 10, "converged late: {finals:?}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The update in the bend's chart is self-consistent: its prediction in `y` is `e − G δu` of
+/// the linearisation in `y`, and its predicted cost is `Σ ‖ε − J G δu‖²_Q` with `ε` the chart
+/// error and `J = ∂g/∂y` at the measured output (Regulation, from eq. 25: the arm is bent).
+#[test]
+fn the_chart_update_predicts_in_y_and_weighs_in_the_chart() {
+    let s = load_scenario(&repo().join("scenarios/regulation.ron")).expect("scenario");
+    let mut plant = twin_plant(&s);
+    let reference = s.sampled_reference(&plant.twin);
+    let model = s.learning_model();
+    let u0 = ilc::initial_guess(ilc::InitialGuess::ModelBased, &model, &reference).expect("u0");
+    let trial = plant.trial(0, &u0, None).expect("trial");
+    let law = s
+        .controllers()
+        .into_iter()
+        .find(|c| c.name == "norm-optimal")
+        .expect("the shipped variant")
+        .law;
+    let q = law
+        .gain
+        .output_weights()
+        .expect("a trial-domain law")
+        .clone();
+    let update = law
+        .update(&model, &reference, &u0, &trial, 1.0)
+        .expect("update");
+    let du: Vec<DVector<f64>> = update.input.iter().zip(&u0).map(|(a, b)| a - b).collect();
+    let lin = model
+        .linearise(&reference.time, &trial, &u0, model.input_hold)
+        .expect("linearisation");
+    let response = lin.response(&du);
+    let e = tracking_error(&reference, &trial);
+    let predicted = update.predicted_error.expect("trial-domain prediction");
+    let scale = e.iter().map(|v| v.amax()).fold(0.0, f64::max);
+    for k in 0..e.len() {
+        let miss = (&e[k] - &response[k] - &predicted[k]).amax();
+        assert!(miss < 1e-9 * scale, "sample {k}: {miss:e}");
+    }
+    let chart = model.trial_cost_error(&reference, &trial);
+    let mut cost = 0.0;
+    for k in 0..e.len() {
+        let (phi, theta) = (trial.y[k][0], trial.y[k][1].abs().max(ilc::MODEL_MIN_BEND));
+        let theta = theta.copysign(if trial.y[k][1] == 0.0 {
+            1.0
+        } else {
+            trial.y[k][1]
+        });
+        let dy = &response[k];
+        let dz = DVector::from_vec(vec![
+            -theta * phi.sin() * dy[0] + phi.cos() * dy[1],
+            theta * phi.cos() * dy[0] + phi.sin() * dy[1],
+            dy[2],
+        ]);
+        let r = &chart[k] - dz;
+        cost += r.component_mul(&q).dot(&r);
+    }
+    let predicted_cost = update.predicted_cost.expect("trial-domain cost");
+    assert!(
+        (predicted_cost - cost).abs() <= 1e-9 * cost.max(1e-12),
+        "predicted ‖ε‖²_Q {predicted_cost} against {cost}"
+    );
+    // The chart is not the identity here: ε differs from e.
+    assert!((chart[0].clone() - &e[0]).amax() > 1e-3);
+}
