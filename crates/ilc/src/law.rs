@@ -338,8 +338,7 @@ impl LearningModel {
                 .iter()
                 .all(|t| t.abs() < MODEL_MIN_BEND)
             {
-                let theta = &mut out[start];
-                *theta = MODEL_MIN_BEND.copysign(if *theta == 0.0 { 1.0 } else { *theta });
+                out[start] = floored_bend(out[start]);
             }
         }
         out
@@ -397,6 +396,16 @@ pub struct Update {
     /// The trial-domain laws' predicted `‖ε_{j+1}‖²_Q`, `ε` the error in the chart they weigh
     /// ([`LearningModel::trial_cost_error`]).
     pub predicted_cost: Option<f64>,
+}
+
+/// `θ` kept at least [`MODEL_MIN_BEND`] away from straight (sign kept, 0 → +), where the
+/// model is evaluated.
+fn floored_bend(theta: f64) -> f64 {
+    if theta.abs() >= MODEL_MIN_BEND {
+        theta
+    } else {
+        MODEL_MIN_BEND.copysign(if theta == 0.0 { 1.0 } else { theta })
+    }
 }
 
 /// `y` with each `(φ, θ)` pair of `planes` replaced by `(θ cos φ, θ sin φ)`.
@@ -604,9 +613,7 @@ impl LearningLaw {
                 // At the bend the model was linearised at: |θ| ≥ MODEL_MIN_BEND, as there.
                 let mut at = y.clone();
                 for &(_, b) in &planes {
-                    if at[b].abs() < MODEL_MIN_BEND {
-                        at[b] = MODEL_MIN_BEND.copysign(if at[b] == 0.0 { 1.0 } else { at[b] });
-                    }
+                    at[b] = floored_bend(at[b]);
                 }
                 *c = bend_chart_jacobian(&planes, &at) * &*c;
             }

@@ -46,3 +46,15 @@ pub use sweep::{
     cell_text, load_sweep, run_sweep,
 };
 pub use twin_plant::TwinPlant;
+
+/// The `.ron` files in `folder`, sorted by path (robot, scenario and sweep files).
+pub fn ron_files(folder: &std::path::Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    use anyhow::Context as _;
+    let mut paths: Vec<std::path::PathBuf> = std::fs::read_dir(folder)
+        .with_context(|| format!("reading {}", folder.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    paths.sort();
+    Ok(paths)
+}

@@ -320,12 +320,7 @@ fn check(path: &std::path::Path) -> Result<ScenarioCheck> {
 }
 
 fn robots(folder: &std::path::Path) -> Result<()> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(folder)
-        .with_context(|| format!("reading {}", folder.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-        .collect();
-    paths.sort();
+    let paths = softilc::ron_files(folder)?;
     out!("{:<30} {:>3} {:>3}  tip at rest (m)", "robot", "n", "m");
     for path in paths {
         let robot = softilc::load_robot(&path)?;

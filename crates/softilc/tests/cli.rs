@@ -3,6 +3,15 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+/// Fails the test with the command's stderr unless it succeeded.
+fn assert_success(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn softilc() -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_softilc"));
     cmd.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."));
@@ -26,11 +35,7 @@ fn json_has_every_key_of_the_contract() {
         ])
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     for key in [
         "n",
@@ -186,11 +191,7 @@ fn check_reports_each_scenario_and_names_a_bad_file() {
         .args(&scenarios)
         .output()
         .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
@@ -229,11 +230,7 @@ fn check_reports_each_scenario_and_names_a_bad_file() {
 #[test]
 fn robots_lists_the_shipped_robots() {
     let out = softilc().arg("robots").output().expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let text = String::from_utf8_lossy(&out.stdout);
     let rig = text
         .lines()
@@ -285,11 +282,7 @@ fn index_renders_the_results_and_links_every_run_page() {
         .arg(&out)
         .output()
         .expect("runs");
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    assert_success(&run);
     let page = std::fs::read_to_string(out.join("index.html")).expect("page written");
     assert!(
         page.contains("<table>") && page.contains("<td>0.1</td>"),
