@@ -298,7 +298,12 @@ struct ScenarioCheck {
 
 fn check(path: &std::path::Path) -> Result<ScenarioCheck> {
     let s = softilc::load_scenario(path)?;
-    let samples = (s.trajectory().duration() / s.spec.simulation.sample_period).round() as usize;
+    // As many as a trial has (both ends of the reference included).
+    let samples = s
+        .twin()
+        .map_err(anyhow::Error::msg)
+        .with_context(|| format!("building the twin of {}", path.display()))?
+        .samples(s.trajectory().duration());
     let controllers = s.controllers().len();
     let baseline = s.baseline().is_some();
     let trials = controllers * s.spec.stop.max_iterations + usize::from(baseline);

@@ -173,10 +173,9 @@ fn every_shipped_robot_loads_and_evaluates() {
 #[test]
 fn check_reports_each_scenario_and_names_a_bad_file() {
     let scenarios: Vec<String> =
-        std::fs::read_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios"))
+        softilc::ron_files(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios"))
             .expect("scenarios folder")
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+            .iter()
             .map(|p| {
                 format!(
                     "scenarios/{}",
@@ -201,10 +200,11 @@ fn check_reports_each_scenario_and_names_a_bad_file() {
         .iter()
         .find(|c| c["scenario"] == "disturbance")
         .expect("disturbance checked");
-    // 3 s at 10 ms, the ΔPCC arm's 3 coordinates, 2 controllers × 10 trials, no PD.
-    assert_eq!(disturbance["samples"], 300);
+    // 3 s at 10 ms (both ends: a trial's 301 samples), the ΔPCC arm's 3 coordinates,
+    // 2 controllers × 10 trials, no PD.
+    assert_eq!(disturbance["samples"], 301);
     assert_eq!(disturbance["dof"], 3);
-    assert_eq!(disturbance["cost"], 300 * 2 * 10 * 9);
+    assert_eq!(disturbance["cost"], 301 * 2 * 10 * 9);
 
     let dir = std::env::temp_dir().join(format!("softilc-check-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
