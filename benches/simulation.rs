@@ -121,7 +121,7 @@ fn simulation_benches(c: &mut Criterion) {
     group.bench_function("sim-2pcc", |b| {
         b.iter(|| {
             softilc::run_scenario(&s, &softilc::RunOptions::simulated(dir.clone(), true))
-                .map(|r| r.iterations)
+                .map(|r| r.iterations())
         })
     });
     group.finish();

@@ -1,5 +1,7 @@
-//! The softilc runner: robot files in RON, and the evaluation behind `softilc model`.
-//! Only this crate (and the xtask) knows files, RON, JSON and the command line.
+//! softilc: the `softilc` command line, and the facade a user of the library needs. The work
+//! is in the crates below: `softilc-files` (the file schemas), `softilc-experiment` (plans
+//! and runs), `softilc-report` (figures and pages); this crate joins them the way the command
+//! line does (a run draws its figures and page as it ends) and re-exports them.
 //!
 //! ```
 //! use softilc::{evaluate, parse_robot};
@@ -16,45 +18,108 @@
 //! assert!(evaluate(&robot, &[0.1], None, None).is_err()); // says 3 values were expected
 //! ```
 
-pub mod figures;
-mod hardware_run;
-mod page;
-mod report;
-mod results_page;
-mod robot_file;
-mod run;
-mod scenario;
-mod sweep;
-mod twin_plant;
+mod progress;
 
-pub use hardware_run::{
-    EmulatorSummary, HardwareTarget, HwRequest, RigSummary, TimingSummary, emulate, emulated_arm,
-    hw_command, tendon_drive,
+pub use progress::{Reporter, SweepReporter};
+pub use softilc_experiment::{
+    ControllerSetup, EnergyReport, HardwareTarget, HwRequest, InitialInput, ModelReport,
+    OUT_OF_REACH_FRACTION, ReportError, RunObserver, Scenario, Silent, Sweep, SweepCell,
+    SweepError, SweepObserver, TwinPlant, emulate, emulated_arm, evaluate, hw_command,
+    load_scenario, load_sweep, out_of_reach, reference_beyond_limits, tendon_drive,
 };
-pub use report::{EnergyReport, ModelReport, ReportError, evaluate};
-pub use results_page::write_results_index;
-pub use robot_file::{Robot, RobotFileError, RobotSpec, coordinate_names, load_robot, parse_robot};
-pub use run::{
-    BaselineSummary, IterationSummary, OUT_OF_REACH_FRACTION, RunOptions, RunSummary, SpeedPoint,
-    SpeedSeriesSummary, Summary, out_of_reach, reference_beyond_limits, run_scenario,
-    run_speed_series,
+pub use softilc_files::{
+    AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, EmulatorSummary,
+    IterationSummary, Overrides, RigSummary, Robot, RobotFileError, RobotSpec, RunSummary,
+    RunTraces, SWEEP_FIELDS, ScenarioError, ScenarioSpec, SpeedPoint, SpeedSeriesSummary, Summary,
+    SweepMeasure, SweepSpec, SweepSummary, SweepValue, TimingSummary, TrialTrace, apply_override,
+    cell_text, coordinate_names, load_robot, parse_robot, ron_files,
 };
-pub use scenario::{InitialInput, Scenario, ScenarioError, ScenarioSpec, load_scenario};
-pub use sweep::{
-    AxisSpec, AxisSummary, CaseSpec, CellSummary, Overrides, SWEEP_FIELDS, Sweep, SweepCell,
-    SweepError, SweepMeasure, SweepOptions, SweepSpec, SweepSummary, SweepValue, apply_override,
-    cell_text, load_sweep, run_sweep,
-};
-pub use twin_plant::TwinPlant;
+pub use softilc_report::{figures, write_results_index};
 
-/// The `.ron` files in `folder`, sorted by path (robot, scenario and sweep files).
-pub fn ron_files(folder: &std::path::Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
-    use anyhow::Context as _;
-    let mut paths: Vec<std::path::PathBuf> = std::fs::read_dir(folder)
-        .with_context(|| format!("reading {}", folder.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-        .collect();
-    paths.sort();
-    Ok(paths)
+use anyhow::Result;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Where a run goes, what it runs on, and whether it shows progress.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// No progress bar or lines.
+    pub quiet: bool,
+    /// Run the trials on the rig or the emulators instead of the pure simulation.
+    pub hardware: Option<HardwareTarget>,
+    /// Set by a Ctrl-C handler: a hardware trial in progress stops with torque off.
+    pub interrupt: Arc<AtomicBool>,
+}
+
+impl RunOptions {
+    /// Pure simulation into `out`.
+    pub fn simulated(out: PathBuf, quiet: bool) -> Self {
+        Self {
+            out,
+            quiet,
+            hardware: None,
+            interrupt: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    fn experiment(&self) -> softilc_experiment::RunOptions {
+        softilc_experiment::RunOptions {
+            out: self.out.clone(),
+            hardware: self.hardware.clone(),
+            interrupt: self.interrupt.clone(),
+        }
+    }
+}
+
+/// Runs `scenario` as `softilc run` does: every controller and the PD baseline, with
+/// `summary.json` and the traces written as each trial ends, the figures
+/// (`figures/{rms,tracking,backbone}.{png,svg}`) as runs end and `index.html` at the end (also
+/// when the run stops with an error).
+pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary> {
+    let reporter = Reporter::new(options.quiet);
+    softilc_experiment::run_scenario(scenario, &options.experiment(), &reporter)
+}
+
+/// Runs `scenario` once per duration of its `speed_series` (fastest first) into
+/// `options.out/duration-D s/`, each run as [`run_scenario`].
+pub fn run_speed_series(scenario: &Scenario, options: &RunOptions) -> Result<SpeedSeriesSummary> {
+    let reporter = Reporter::new(options.quiet);
+    softilc_experiment::run_speed_series(scenario, &options.experiment(), &reporter)
+}
+
+/// How to run a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// Cells run at once (at least 1).
+    pub jobs: usize,
+    /// No line per finished cell.
+    pub quiet: bool,
+}
+
+impl SweepOptions {
+    /// Into `out`, one cell per core.
+    pub fn new(out: PathBuf) -> Self {
+        let options = softilc_experiment::SweepOptions::new(out);
+        Self {
+            out: options.out,
+            jobs: options.jobs,
+            quiet: false,
+        }
+    }
+}
+
+/// Runs every cell of `sweep` as `softilc sweep` does: each cell a quiet run with its figures
+/// and page, `summary.json` rewritten as each ends, then `table.md` and the heat maps.
+pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepSummary> {
+    let reporter = SweepReporter::new(options.quiet);
+    let experiment = softilc_experiment::SweepOptions {
+        out: options.out.clone(),
+        jobs: options.jobs,
+    };
+    softilc_experiment::run_sweep(sweep, &experiment, &reporter)
 }

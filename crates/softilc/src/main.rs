@@ -530,16 +530,16 @@ fn run(cli: Cli) -> Result<()> {
             }
             let summary = softilc::run_scenario(&scenario, &options)?;
             if !quiet {
-                let last = summary.per_iteration.last().map_or(f64::NAN, |r| r.rms);
+                let last = summary.per_iteration().last().map_or(f64::NAN, |r| r.rms);
                 eprintln!(
                     "{}: {} after {} iterations (RMS {:.5}); results in {}",
                     summary.scenario,
-                    if summary.converged {
+                    if summary.converged() {
                         "converged"
                     } else {
                         "not converged"
                     },
-                    summary.iterations,
+                    summary.iterations(),
                     last,
                     out.display()
                 );

@@ -52,14 +52,14 @@ fn cartesian_circle_learns_the_closed_tip_path_below_a_millimetre() {
     .expect("the run");
     let run = &summary.runs[0];
     assert!(run.law.contains("NormOptimal"), "{}", run.law);
-    assert!(summary.converged, "{:?}", summary.per_iteration);
-    let last = summary.per_iteration.last().expect("trials");
+    assert!(summary.converged(), "{:?}", summary.per_iteration());
+    let last = summary.per_iteration().last().expect("trials");
     assert!(last.rms < 1e-3, "RMS {} m", last.rms);
-    assert!(summary.iterations <= 20);
+    assert!(summary.iterations() <= 20);
     // Every update predicted its trial (the linear model is optimistic early: 0.2 mm
     // predicted, 4.3 mm measured at j = 1; it is within 2× from j = 3 on).
     assert!(
-        summary.per_iteration[1..]
+        summary.per_iteration()[1..]
             .iter()
             .all(|it| it.predicted_rms.is_some_and(|p| p > 0.0))
     );
@@ -67,7 +67,7 @@ fn cartesian_circle_learns_the_closed_tip_path_below_a_millimetre() {
     // The reference closes: after the 2 s ramp it repeats every 4 s (0.25 Hz, z at 0.5 Hz).
     let rows = trace(&out.join(format!(
         "traces/ilc/iteration-{:02}.csv",
-        summary.iterations - 1
+        summary.iterations() - 1
     )));
     let period = 400; // samples of 0.01 s
     assert_eq!(rows.len(), 1001);

@@ -79,12 +79,12 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
             .expect("JSON");
-    let first = &summary["per_iteration"][0];
+    let first = &summary["runs"][0]["per_iteration"][0];
     let sigma = first["sigma"].as_f64().expect("σ̄ of the first update");
     assert!(sigma <= 1.0 + 1e-12, "σ̄ = {sigma}");
-    assert_eq!(summary["converged"], true, "{summary}");
+    assert_eq!(summary["runs"][0]["converged"], true, "{summary}");
     assert!(
-        summary["out_of_reach"].is_null(),
+        summary["runs"][0]["out_of_reach"].is_null(),
         "a converged run is within reach"
     );
     let _ = std::fs::remove_dir_all(&dir);
@@ -147,8 +147,8 @@ fn a_reference_beyond_the_tension_limits_says_so_in_one_line() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
             .expect("JSON");
-    assert_eq!(summary["converged"], false);
-    let line = summary["out_of_reach"]
+    assert_eq!(summary["runs"][0]["converged"], false);
+    let line = summary["runs"][0]["out_of_reach"]
         .as_str()
         .expect("the out-of-reach line");
     assert!(
@@ -157,7 +157,7 @@ fn a_reference_beyond_the_tension_limits_says_so_in_one_line() {
         ) && line.ends_with(" of 201 samples in the last trial"),
         "{line}"
     );
-    let last = &summary["per_iteration"][1];
+    let last = &summary["runs"][0]["per_iteration"][1];
     assert!(last["saturated_samples"].as_u64().expect("count") > 10);
     assert!(
         last["shortfall_max"].as_f64().expect("max")

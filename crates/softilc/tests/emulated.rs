@@ -123,7 +123,7 @@ fn emulated(
 }
 
 fn final_rms(s: &Summary) -> f64 {
-    s.per_iteration.last().map_or(f64::NAN, |r| r.rms)
+    s.per_iteration().last().map_or(f64::NAN, |r| r.rms)
 }
 
 /// The end-to-end check: Disturbance learned through the emulated devices converges
@@ -135,15 +135,18 @@ fn disturbance_through_the_emulators_converges_like_the_simulation() {
     let out = temp_dir("e2e");
     let emu =
         softilc::run_scenario(&scenario, &emulated(out.clone(), None, None)).expect("emulated run");
-    let rms: Vec<f64> = emu.per_iteration.iter().map(|r| r.rms).collect();
+    let rms: Vec<f64> = emu.per_iteration().iter().map(|r| r.rms).collect();
     eprintln!("emulated RMS per iteration: {rms:?}");
     eprintln!(
         "simulated RMS per iteration: {:?}",
-        sim.per_iteration.iter().map(|r| r.rms).collect::<Vec<_>>()
+        sim.per_iteration()
+            .iter()
+            .map(|r| r.rms)
+            .collect::<Vec<_>>()
     );
-    assert!(sim.converged);
+    assert!(sim.converged());
     assert!(
-        emu.converged,
+        emu.converged(),
         "emulated run did not converge: {rms:?}, error {:?}, notes {:?}",
         emu.runs[0].error,
         emu.rig.as_ref().map(|r| &r.notes)
@@ -155,7 +158,7 @@ fn disturbance_through_the_emulators_converges_like_the_simulation() {
         final_rms(&sim)
     );
     assert!(emu.runs.len() == 1, "variants stay on the twin");
-    let rig = emu.rig.expect("hardware summary");
+    let rig = emu.rig.clone().expect("hardware summary");
     assert_eq!(rig.mode, "emulated");
     assert!(
         rig.notes.iter().any(|n| n.contains("mlockall")),
@@ -175,7 +178,7 @@ fn disturbance_through_the_emulators_converges_like_the_simulation() {
         scenario.baseline().is_none(),
         "Disturbance has no PD baseline"
     );
-    assert_eq!(rig.trials.len(), emu.iterations, "every trial timed");
+    assert_eq!(rig.trials.len(), emu.iterations(), "every trial timed");
     for t in &rig.trials {
         assert!((t.period_mean - 0.01).abs() < 2e-4, "{t:?}");
         assert!(t.overruns <= t.samples / 20, "{t:?}");
@@ -188,7 +191,7 @@ fn disturbance_through_the_emulators_converges_like_the_simulation() {
             .expect("valid JSON");
     assert_eq!(
         on_disk["rig"]["trials"].as_array().map(Vec::len),
-        Some(emu.iterations)
+        Some(emu.iterations())
     );
 }
 
@@ -224,7 +227,7 @@ fn motors_that_stop_answering_end_the_run_with_the_trials_so_far_saved() {
     );
     assert!(error.contains("motor"), "{error}");
     assert!(error.contains("torque off"), "{error}");
-    assert_eq!(s.per_iteration.len(), 1, "trial 0 completed and was kept");
+    assert_eq!(s.per_iteration().len(), 1, "trial 0 completed and was kept");
     assert!(out.join("traces/ilc/iteration-00.csv").exists());
     let notes = s.rig.expect("hardware summary").notes;
     assert!(notes.iter().any(|n| n.contains("timeout")), "{notes:?}");
@@ -242,7 +245,7 @@ fn an_imu_sending_garbage_ends_the_run_naming_the_imu() {
         error.contains("IMU") && error.contains("iteration 1"),
         "{error}"
     );
-    assert_eq!(s.per_iteration.len(), 1);
+    assert_eq!(s.per_iteration().len(), 1);
     assert!(out.join("summary.json").exists());
 }
 
@@ -254,5 +257,5 @@ fn a_single_dropped_reply_is_retried_and_the_run_goes_on() {
     };
     let (s, _) = fault_run("drop", Some(fault), None);
     assert!(s.runs[0].error.is_none(), "{:?}", s.runs[0].error);
-    assert_eq!(s.per_iteration.len(), 3);
+    assert_eq!(s.per_iteration().len(), 3);
 }

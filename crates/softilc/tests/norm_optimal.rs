@@ -125,11 +125,11 @@ fn norm_optimal_learns_track_within_the_tension_limits() {
     let s = load_scenario(&path).unwrap_or_else(|e| panic!("{e}"));
     let summary = run_scenario(&s, &RunOptions::simulated(dir.join("out"), true))
         .unwrap_or_else(|e| panic!("{e:#}"));
-    let rms: Vec<f64> = summary.per_iteration.iter().map(|r| r.rms).collect();
+    let rms: Vec<f64> = summary.per_iteration().iter().map(|r| r.rms).collect();
     eprintln!("RMS {rms:?}");
-    assert!(summary.converged, "did not converge: {rms:?}");
+    assert!(summary.converged(), "did not converge: {rms:?}");
     let mut best = f64::INFINITY;
-    for r in &summary.per_iteration {
+    for r in summary.per_iteration() {
         if !r.rejected {
             assert!(
                 r.rms <= best * 1.0001,

@@ -105,8 +105,8 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
     let summary = read_summary(&out);
     assert_eq!(summary["scenario"], "track");
     assert_eq!(summary["complete"], true);
-    assert_eq!(summary["iterations"], 3);
-    let per = summary["per_iteration"]
+    assert_eq!(summary["runs"][0]["iterations"], 3);
+    let per = summary["runs"][0]["per_iteration"]
         .as_array()
         .expect("per-iteration figures");
     for key in ["rms", "max_error", "final_error", "lambda_norm", "sigma"] {
@@ -368,7 +368,7 @@ fn disturbance_shows_its_hits_and_recovers() {
         &softilc::RunOptions::simulated(temp_dir("hits"), true),
     )
     .expect("simulated run");
-    let rms: Vec<f64> = summary.per_iteration.iter().map(|r| r.rms).collect();
+    let rms: Vec<f64> = summary.per_iteration().iter().map(|r| r.rms).collect();
     for j in [2, 4] {
         assert!(
             rms[j] > rms[j - 1],
@@ -379,7 +379,7 @@ fn disturbance_shows_its_hits_and_recovers() {
             "no recovery after the hit at j = {j}: {rms:?}"
         );
     }
-    assert!(summary.converged, "{rms:?}");
+    assert!(summary.converged(), "{rms:?}");
 }
 
 /// Poly (sim-poly, the scenario's own controller: the default law from u₀ = 0) converges below
@@ -396,9 +396,9 @@ fn poly_converges_below_its_pd_baseline() {
         &softilc::RunOptions::simulated(temp_dir("poly"), true),
     )
     .expect("simulated run");
-    let rms: Vec<f64> = summary.per_iteration.iter().map(|r| r.rms).collect();
+    let rms: Vec<f64> = summary.per_iteration().iter().map(|r| r.rms).collect();
     let pd = summary.pd_baseline.expect("sim-poly has a PD baseline").rms;
-    assert!(summary.converged, "{rms:?}");
+    assert!(summary.converged(), "{rms:?}");
     let last = *rms.last().expect("trials");
     assert!(last < 0.05 && last < pd, "ILC {last} against PD {pd}");
     assert!(rms.windows(2).all(|w| w[1] < w[0]), "monotone: {rms:?}");

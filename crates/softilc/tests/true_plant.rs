@@ -62,7 +62,7 @@ fn arm_task(name: &str, robot: &str, plant: &str) -> String {
 fn final_configuration(out: &Path, summary: &Summary) -> Vec<f64> {
     let trace = out.join(format!(
         "traces/ilc/iteration-{:02}.csv",
-        summary.iterations - 1
+        summary.iterations() - 1
     ));
     let text = std::fs::read_to_string(trace).expect("trace");
     let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
@@ -89,13 +89,13 @@ fn a_delta_pcc_plant_under_a_pcc_model_tracks_like_the_matched_twin() {
         &dir.join("out-mapped"),
     );
     for s in [&matched, &mapped] {
-        let rms: Vec<f64> = s.per_iteration.iter().map(|i| i.rms).collect();
+        let rms: Vec<f64> = s.per_iteration().iter().map(|i| i.rms).collect();
         assert!(
-            s.converged && s.runs[0].error.is_none(),
+            s.converged() && s.runs[0].error.is_none(),
             "{}: {rms:?}",
             s.scenario
         );
-        assert!(s.per_iteration.last().expect("trials").final_error < 0.01);
+        assert!(s.per_iteration().last().expect("trials").final_error < 0.01);
     }
     // Both end in the same physical pose: the PCC run's q(t_f) mapped to ΔPCC coordinates.
     let [phi, theta, dl]: [f64; 3] = final_configuration(&dir.join("out-mapped"), &mapped)
@@ -174,8 +174,8 @@ fn scaling_by_one_reproduces_the_nominal_run_bit_for_bit() {
         &write(&dir, "scaled", &short_track("scaled", ones, DEFAULT_LAW)),
         &dir.join("out-scaled"),
     );
-    assert_eq!(nominal.iterations, 3);
-    for (a, b) in nominal.per_iteration.iter().zip(&scaled.per_iteration) {
+    assert_eq!(nominal.iterations(), 3);
+    for (a, b) in nominal.per_iteration().iter().zip(scaled.per_iteration()) {
         assert_eq!(a.rms.to_bits(), b.rms.to_bits());
         assert_eq!(a.final_error.to_bits(), b.final_error.to_bits());
     }
@@ -194,7 +194,7 @@ fn scaling_by_one_reproduces_the_nominal_run_bit_for_bit() {
         ),
         &dir.join("out-heavier"),
     );
-    assert!((heavier.per_iteration[0].rms - nominal.per_iteration[0].rms).abs() > 1e-4);
+    assert!((heavier.per_iteration()[0].rms - nominal.per_iteration()[0].rms).abs() > 1e-4);
 }
 
 #[test]
@@ -203,7 +203,7 @@ fn sigma_on_the_true_plant_is_the_models_when_they_agree_and_differs_when_they_d
     // ζ (∂h M⁻¹ A)⁺ makes the model's σ̄ exactly 1 − ζ = 0.5 (eq. 27 with w = 1).
     let law = "gain: ModelInverse(zeta: 0.5), kp: 25.0, kv: 1.0, acceleration_weight: 1.0, initial_guess: Zero";
     let sigmas = |s: &Summary| {
-        let it = &s.per_iteration[0];
+        let it = &s.per_iteration()[0];
         (
             it.sigma.expect("model σ̄"),
             it.sigma_true_plant.expect("true σ̄"),

@@ -1,11 +1,11 @@
 //! One evaluation of the model at `(q, q̇[, u])`: what `softilc model` prints.
 
-use crate::robot_file::{Robot, coordinate_names};
 use dynamics::{
     Data, actuation_matrix, bias, coriolis_matrix, energy, forward_dynamics, mass_matrix,
 };
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
+use softilc_files::{Robot, coordinate_names};
 
 /// Every model quantity at one state; matrices row-major as nested arrays (JSON keys as the
 /// `softilc model --json` contract names them).

@@ -1,7 +1,7 @@
 //! A scenario's learning on hardware: the real rig on two serial ports, or the whole hardware
 //! path against the emulators (pseudo-terminals backed by the twin) in this process.
 
-use crate::scenario::Scenario;
+use crate::plan::{Scenario, load_scenario};
 use anyhow::{Context, Result, anyhow};
 use hardware::bno055::Bno055;
 use hardware::dynamixel::XdTendonMotors;
@@ -10,8 +10,8 @@ use rig::{
     Calibration, EmulatedArm, Emulator, EmulatorConfig, Estimator, ImuMounting, MotorModel, Rig,
     RigConfig, RigLog, RigPorts, TendonDrive, TrialTiming,
 };
-use serde::Serialize;
 use sim::Twin;
+use softilc_files::{EmulatorSummary, RigSummary, TimingSummary, load_robot};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -49,71 +49,21 @@ impl HardwareTarget {
     }
 }
 
-/// One trial's timing in `summary.json` (seconds).
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct TimingSummary {
-    /// Position among the trials run (the controller's iterations, then the PD trial).
-    pub trial: usize,
-    /// The iteration the learning gave the trial.
-    pub iteration: usize,
-    /// Samples.
-    pub samples: usize,
-    /// Mean achieved period (s).
-    pub period_mean: f64,
-    /// 99th percentile of the start-time error (s).
-    pub jitter_p99: f64,
-    /// Largest start-time error (s).
-    pub jitter_max: f64,
-    /// Cycles that overran the period.
-    pub overruns: usize,
-    /// Mean work per cycle, wire included (s).
-    pub work_mean: f64,
-}
-
-impl From<(usize, &TrialTiming)> for TimingSummary {
-    fn from((trial, t): (usize, &TrialTiming)) -> Self {
-        Self {
-            trial,
-            iteration: t.iteration,
-            samples: t.samples,
-            period_mean: t.period_mean,
-            jitter_p99: t.jitter_p99,
-            jitter_max: t.jitter_max,
-            overruns: t.overruns,
-            work_mean: t.work_mean,
-        }
+/// An opened rig (real or emulated) ready to run trials.
+/// One trial's timing as `summary.json` holds it.
+fn timing_summary(trial: usize, t: &TrialTiming) -> TimingSummary {
+    TimingSummary {
+        trial,
+        iteration: t.iteration,
+        samples: t.samples,
+        period_mean: t.period_mean,
+        jitter_p99: t.jitter_p99,
+        jitter_max: t.jitter_max,
+        overruns: t.overruns,
+        work_mean: t.work_mean,
     }
 }
 
-/// How the emulator kept real time.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct EmulatorSummary {
-    /// Simulated seconds per second of physics compute (≥ 1 keeps real time).
-    pub realtime_margin: f64,
-    /// Longest physics step's compute (s).
-    pub worst_step: f64,
-    /// Largest lag of the arm behind the wall clock (s).
-    pub worst_lag: f64,
-}
-
-/// The hardware part of `summary.json`.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct RigSummary {
-    /// "emulated" or "rig".
-    pub mode: String,
-    /// Motor bus port.
-    pub motors: String,
-    /// IMU port.
-    pub imu: String,
-    /// What opening the devices found (latency timer, return delay), and faults.
-    pub notes: Vec<String>,
-    /// Per trial, in the order run.
-    pub trials: Vec<TimingSummary>,
-    /// The emulator's real-time figures (emulated runs).
-    pub emulator: Option<EmulatorSummary>,
-}
-
-/// An opened rig (real or emulated) ready to run trials.
 pub(crate) struct Session {
     pub(crate) plant: Box<dyn ilc::Plant + Send>,
     pub(crate) log: Arc<Mutex<RigLog>>,
@@ -135,7 +85,7 @@ pub(crate) fn snapshot_of(
         .timings
         .iter()
         .enumerate()
-        .map(TimingSummary::from)
+        .map(|(trial, t)| timing_summary(trial, t))
         .collect();
     s.notes.extend(log.notes.iter().cloned());
     if let Some(e) = emulator {
@@ -336,7 +286,7 @@ pub fn emulate(
     stop: &AtomicBool,
 ) -> Result<()> {
     use std::io::Write as _;
-    let robot = crate::load_robot(robot)?;
+    let robot = load_robot(robot)?;
     let arm = emulated_arm(&robot.model, mounting).with_context(|| robot.name.clone())?;
     if let Err(e) = rig::lock_memory() {
         eprintln!("softilc emulate: {e}");
@@ -444,7 +394,7 @@ pub fn hw_command(request: HwRequest, interrupt: &AtomicBool) -> Result<()> {
             scenario,
             out,
         } => {
-            let scenario = crate::load_scenario(&scenario)?;
+            let scenario = load_scenario(&scenario)?;
             let drive = tendon_drive(&scenario)?;
             let Calibrated {
                 calibration: c,

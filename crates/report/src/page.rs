@@ -2,8 +2,8 @@
 //! figures the run wrote. Nothing on it is fetched: the style is inline, the figures are inlined
 //! SVG markup, and the only links are relative ones to the run's own files.
 
-use crate::run::{Summary, write_atomically};
 use anyhow::Result;
+use softilc_files::{Summary, write_atomically};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -273,7 +273,7 @@ fn baseline_section(html: &mut String, summary: &Summary) {
 
 /// The page of a run: `summary` as it stands, the scenario file it came from and the SVG
 /// figures in `figure_dir` (a missing one is said on the page).
-pub(crate) fn render(summary: &Summary, scenario_path: &Path, figure_dir: &Path) -> String {
+pub fn render(summary: &Summary, scenario_path: &Path, figure_dir: &Path) -> String {
     let name = escape(&summary.scenario);
     let mut html = format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{name}: softilc run</title><style>{STYLE}</style></head><body>\n"
@@ -339,7 +339,7 @@ pub(crate) fn render(summary: &Summary, scenario_path: &Path, figure_dir: &Path)
 
 /// Writes `out/index.html` for `summary` (atomically); a page that cannot be written is a
 /// warning, never a lost run (the summary and traces are already on disk).
-pub(crate) fn write_or_warn(out: &Path, scenario_path: &Path, summary: &Summary) {
+pub fn write_or_warn(out: &Path, scenario_path: &Path, summary: &Summary) {
     let write = || -> Result<()> {
         let html = render(summary, scenario_path, &out.join("figures"));
         write_atomically(&out.join("index.html"), html.as_bytes())
@@ -352,7 +352,7 @@ pub(crate) fn write_or_warn(out: &Path, scenario_path: &Path, summary: &Summary)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::run::{BaselineSummary, IterationSummary, RunSummary};
+    use softilc_files::{BaselineSummary, IterationSummary, RunSummary};
 
     fn iteration(j: usize, sigma: Option<f64>) -> IterationSummary {
         IterationSummary {
@@ -382,7 +382,6 @@ mod tests {
             law: "Law { .. }".to_owned(),
             converged: error.is_none(),
             iterations,
-            rms: per_iteration.iter().map(|i| i.rms).collect(),
             per_iteration,
             error: error.map(str::to_owned),
             out_of_reach: None,
@@ -394,9 +393,6 @@ mod tests {
         Summary {
             scenario: "track".to_owned(),
             description: "a path".to_owned(),
-            converged: true,
-            iterations: 4,
-            per_iteration: runs[0].per_iteration.clone(),
             runs,
             pd_baseline: Some(BaselineSummary {
                 kp: 2.0,
@@ -406,7 +402,6 @@ mod tests {
                 final_error: 0.1,
             }),
             pd_error: None,
-            out_of_reach: None,
             complete: true,
             rig: None,
         }

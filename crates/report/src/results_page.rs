@@ -3,8 +3,8 @@
 //! series, each cell of the shipped sweeps). `cargo xtask results` writes it.
 
 use crate::page::escape;
-use crate::run::write_atomically;
 use anyhow::{Context, Result};
+use softilc_files::write_atomically;
 use std::path::{Path, PathBuf};
 
 /// The names (file stems) of the `.ron` files in `folder`, sorted; none if it does not exist.
@@ -12,7 +12,7 @@ fn ron_stems(folder: &Path) -> Result<Vec<String>> {
     if !folder.is_dir() {
         return Ok(Vec::new());
     }
-    let mut names: Vec<String> = crate::ron_files(folder)?
+    let mut names: Vec<String> = softilc_files::ron_files(folder)?
         .iter()
         .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(str::to_owned))
         .collect();

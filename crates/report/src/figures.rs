@@ -1495,7 +1495,7 @@ mod tests {
         // The rig hangs: gravity along +z of the base frame, the straight arm along +z.
         let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/robots");
         for file in ["rig-delta-pcc.ron", "rig-pcc.ron", "two-pcc-upright.ron"] {
-            let robot = crate::load_robot(&robots.join(file)).expect("robot");
+            let robot = softilc_files::load_robot(&robots.join(file)).expect("robot");
             let g = robot.model.gravity();
             let axes = PageAxes::for_gravity([g.x, g.y, g.z]);
             let n = robot.model.dof();

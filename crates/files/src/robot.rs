@@ -226,7 +226,8 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot, RobotFileError> {
 }
 
 /// Reads a RON file of this project's schemas (robot or scenario).
-pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RobotFileError> {
+/// Reads and parses a RON file of any schema (errors name the file, line and column).
+pub fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RobotFileError> {
     let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
         path: path.to_owned(),
         source,
@@ -235,7 +236,10 @@ pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T,
 }
 
 /// Parses RON with bare optional values and newtype variants; errors carry line and column.
-fn parse_ron<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T, RobotFileError> {
+pub fn parse_ron<T: serde::de::DeserializeOwned>(
+    text: &str,
+    path: &Path,
+) -> Result<T, RobotFileError> {
     use ron::extensions::Extensions;
     let options = ron::Options::default()
         .with_default_extension(Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES);

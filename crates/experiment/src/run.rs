@@ -1,0 +1,586 @@
+//! Running a scenario: the PD baseline and every controller, on the twin or on the rig, with
+//! `summary.json` and a trace written as each trial ends.
+
+use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
+use crate::plan::{ControllerSetup, InitialInput, Scenario};
+use crate::reach::{out_of_reach, reference_beyond_limits};
+use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
+use crate::twin_plant::TwinPlant;
+use anyhow::{Context, Result};
+use ilc::{IterationReport, Learner, PdGains, Plant, Reference, TrialData, initial_guess};
+use nalgebra::DVector;
+use softilc_files::{
+    BaselineSummary, RigSummary, RunSummary, RunTraces, Summary, write_json_atomically,
+};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex, MutexGuard};
+
+/// Where a run goes and what it runs on.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// Run the trials on the rig or the emulators instead of the pure simulation.
+    pub hardware: Option<HardwareTarget>,
+    /// Set by a Ctrl-C handler: a hardware trial in progress stops with torque off.
+    pub interrupt: Arc<AtomicBool>,
+}
+
+impl RunOptions {
+    /// Pure simulation into `out`.
+    pub fn simulated(out: PathBuf) -> Self {
+        Self {
+            out,
+            hardware: None,
+            interrupt: Arc::new(AtomicBool::new(false)),
+        }
+    }
+}
+
+/// Whoever watches a run (a progress bar, the figures, a page): called from the controllers'
+/// threads, after what it is told of is on disk. Every method has a do-nothing default.
+pub trait RunObserver: Sync {
+    /// `controller`'s learning starts, with at most `budget` trials.
+    fn controller_started(&self, _scenario: &Scenario, _controller: &str, _budget: usize) {}
+    /// One trial of `controller` was measured and recorded.
+    fn iteration(&self, _scenario: &Scenario, _controller: &str, _report: &IterationReport) {}
+    /// A line worth keeping (a warning, an outcome), already prefixed with the run's names.
+    fn note(&self, _line: &str) {}
+    /// `controller`'s learning ended; `summary` is as written to `out`.
+    fn controller_finished(
+        &self,
+        _scenario: &Scenario,
+        _controller: &str,
+        _out: &Path,
+        _summary: &Summary,
+    ) {
+    }
+    /// The run ended, also with an error (then `traces` is `None`); `summary` is on disk.
+    fn run_finished(
+        &self,
+        _scenario: &Scenario,
+        _out: &Path,
+        _summary: &Summary,
+        _traces: Option<&RunTraces>,
+    ) {
+    }
+}
+
+/// An observer that is told everything and does nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Silent;
+
+impl RunObserver for Silent {}
+
+/// What one run is made of, built once from the plan before any trial.
+struct RunSetup<'a> {
+    scenario: &'a Scenario,
+    twin: sim::Twin,
+    trajectory: sim::Trajectory,
+    reference: Reference,
+    model: ilc::LearningModel,
+    controllers: Vec<ControllerSetup>,
+    /// The inertia bound of each controller's gain (eq. 24).
+    inertia_bounds: Vec<f64>,
+    lambda: f64,
+    /// Samples where the reference needs more wrench than the limits allow.
+    reference_beyond: usize,
+}
+
+impl<'a> RunSetup<'a> {
+    fn new(scenario: &'a Scenario, on_hardware: bool) -> Result<Self> {
+        let twin = scenario
+            .twin()
+            .map_err(anyhow::Error::msg)
+            .with_context(|| format!("building the twin of {}", scenario.path.display()))?;
+        let reference = scenario.sampled_reference(&twin);
+        let mut model = scenario.learning_model();
+        let mut controllers = scenario.controllers();
+        if on_hardware {
+            // The rig writes one command per period and holds it; the twin interpolates.
+            model.input_hold = ilc::InputHold::Zero;
+            // One rig, one run at a time: the variants (the paper's divergent gains among
+            // them) stay on the twin.
+            controllers.truncate(1);
+        }
+        let desired = model
+            .desired_configurations(&reference)
+            .map(|[q, _, _]| q)
+            .unwrap_or_else(|_| reference.y.clone());
+        let inertia_bounds = controllers
+            .iter()
+            .map(|c| match c.law.gain {
+                ilc::LearningGain::Paper {
+                    inertia_bound: Some(b),
+                    ..
+                } => b,
+                _ => model.inertia_bound(&desired),
+            })
+            .collect();
+        Ok(Self {
+            reference_beyond: reference_beyond_limits(scenario, &model, &reference),
+            trajectory: scenario.trajectory(),
+            lambda: scenario.spec.controller.lambda.unwrap_or(1.0),
+            scenario,
+            twin,
+            reference,
+            model,
+            controllers,
+            inertia_bounds,
+        })
+    }
+
+    /// The summary before any trial: one empty run per controller.
+    fn empty_summary(&self) -> Summary {
+        Summary {
+            scenario: self.scenario.spec.name.clone(),
+            description: self.scenario.spec.description.clone(),
+            runs: self
+                .controllers
+                .iter()
+                .map(|c| RunSummary {
+                    controller: c.name.clone(),
+                    initial_guess: c.initial_guess.keyword().to_owned(),
+                    law: format!("{:?}", c.law),
+                    converged: false,
+                    iterations: 0,
+                    per_iteration: Vec::new(),
+                    error: None,
+                    out_of_reach: None,
+                })
+                .collect(),
+            pd_baseline: None,
+            pd_error: None,
+            complete: false,
+            rig: None,
+        }
+    }
+
+    /// A fresh simulated plant for one job.
+    fn twin_plant(&self) -> TwinPlant {
+        TwinPlant {
+            twin: self.twin.clone(),
+            reference: self.trajectory.clone(),
+            report_true_gain: !self.scenario.plant_is_model(),
+        }
+    }
+}
+
+/// One unit of work of a run.
+#[derive(Debug, Clone, Copy)]
+enum Job {
+    Baseline(PdGains),
+    Learn(usize),
+}
+
+/// The run's jobs in phases: a phase's jobs may run side by side, phases run in order. The
+/// PD baseline comes first when a controller starts from its trial, else beside the learning.
+fn schedule(setup: &RunSetup) -> Vec<Vec<Job>> {
+    let baseline = setup.scenario.baseline().map(Job::Baseline);
+    let baseline_first = setup
+        .controllers
+        .iter()
+        .any(|c| c.initial_guess == InitialInput::Baseline);
+    let learning = (0..setup.controllers.len()).map(Job::Learn);
+    if baseline_first {
+        vec![baseline.into_iter().collect(), learning.collect()]
+    } else {
+        vec![learning.chain(baseline).collect()]
+    }
+}
+
+/// The summary being written and the trials the figures need, behind one lock.
+struct State {
+    summary: Summary,
+    last_trial: Option<TrialData>,
+    pd_trial: Option<TrialData>,
+}
+
+/// What every job of one run shares.
+struct RunContext<'a> {
+    setup: &'a RunSetup<'a>,
+    out: &'a Path,
+    state: &'a Mutex<State>,
+    observer: &'a dyn RunObserver,
+    /// The hardware figures to put in the summary after every trial.
+    rig: Option<&'a (dyn Fn() -> RigSummary + Sync)>,
+}
+
+impl RunContext<'_> {
+    fn lock(&self) -> MutexGuard<'_, State> {
+        // A panicking job cannot leave the summary half-written: every write is a whole file.
+        self.state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Changes the summary under the lock, refreshes the hardware figures and saves it.
+    fn record(&self, change: impl FnOnce(&mut State)) -> Result<()> {
+        let mut state = self.lock();
+        change(&mut state);
+        if let Some(rig) = self.rig {
+            state.summary.rig = Some(rig());
+        }
+        write_json_atomically(&self.out.join("summary.json"), &state.summary)
+    }
+
+    fn name(&self) -> &str {
+        &self.setup.scenario.spec.name
+    }
+
+    fn run_job(&self, job: Job, plant: &mut dyn Plant) -> Result<()> {
+        match job {
+            Job::Baseline(gains) => self.baseline(gains, plant),
+            Job::Learn(index) => self.learn(index, plant),
+        }
+    }
+
+    /// Controller `index`'s `u₀`, or why there is none.
+    fn first_input(&self, guess: InitialInput) -> Result<Vec<DVector<f64>>, String> {
+        let setup = self.setup;
+        match guess {
+            InitialInput::Model(guess) => initial_guess(guess, &setup.model, &setup.reference)
+                .map_err(|e| format!("initial guess: {e}")),
+            // The schedule runs the baseline before any controller that starts from it.
+            InitialInput::Baseline => {
+                let state = self.lock();
+                match (&state.pd_trial, &state.summary.pd_error) {
+                    (Some(trial), _) => Ok(trial.input.clone()),
+                    (None, Some(e)) => Err(format!(
+                        "initial guess: Baseline starts from the PD baseline's trial, which failed: {e}"
+                    )),
+                    (None, None) => Err(
+                        "initial guess: Baseline starts from the PD baseline's trial, which did not run"
+                            .to_owned(),
+                    ),
+                }
+            }
+        }
+    }
+
+    /// Controller `index`'s whole learning run.
+    fn learn(&self, index: usize, plant: &mut dyn Plant) -> Result<()> {
+        let setup = self.setup;
+        let controller = &setup.controllers[index];
+        let name = controller.name.as_str();
+        let trace_dir = self.out.join("traces").join(name);
+        std::fs::create_dir_all(&trace_dir)
+            .with_context(|| format!("creating {}", trace_dir.display()))?;
+        remove_old_traces(&trace_dir)?;
+        let u0 = match self.first_input(controller.initial_guess) {
+            Ok(u) => u,
+            Err(e) => return self.record(|s| s.summary.runs[index].error = Some(e)),
+        };
+        let learner = self.learner(controller, setup.inertia_bounds[index]);
+        let budget = setup.scenario.stop_rule().max_iterations.max(1);
+        self.observer
+            .controller_started(setup.scenario, name, budget);
+        let mut last_report: Option<IterationReport> = None;
+        let result = learner.run(plant, u0, |report, trial, input| {
+            last_report = Some(report.clone());
+            self.record_trial(index, &trace_dir, report, trial, input)
+                .map_err(|e| format!("{e:#}"))?;
+            self.observer.iteration(setup.scenario, name, report);
+            self.warn_if_not_contracting(controller, report);
+            Ok(())
+        });
+        let converged = result.as_ref().is_ok_and(|o| o.converged);
+        let error = result.err().map(|e| e.to_string());
+        if let Some(e) = &error {
+            self.observer
+                .note(&format!("{:>16} {name:<16} stopped: {e}", self.name()));
+        }
+        let unreachable = last_report
+            .as_ref()
+            .and_then(|r| out_of_reach(r, r.samples, converged, setup.reference_beyond));
+        if let Some(line) = &unreachable {
+            self.observer
+                .note(&format!("{:>16} {name:<16} {line}", self.name()));
+        }
+        self.record(|s| {
+            let run = &mut s.summary.runs[index];
+            run.converged = converged;
+            run.error = error;
+            run.out_of_reach = unreachable;
+        })?;
+        let summary = self.lock().summary.clone();
+        self.observer
+            .controller_finished(setup.scenario, name, self.out, &summary);
+        Ok(())
+    }
+
+    fn learner(&self, controller: &ControllerSetup, inertia_bound: f64) -> Learner {
+        let setup = self.setup;
+        Learner {
+            model: setup.model.clone(),
+            law: controller.law.clone(),
+            reference: setup.reference.clone(),
+            stop: setup.scenario.stop_rule(),
+            q_filter: setup
+                .scenario
+                .spec
+                .controller
+                .q_filter_hz
+                .and_then(|hz| ilc::QFilter::new(hz, setup.twin.settings.sample_period)),
+            lambda: setup.lambda,
+            inertia_bound,
+        }
+    }
+
+    /// One measured trial of controller `index`: its trace, then its line in the summary.
+    fn record_trial(
+        &self,
+        index: usize,
+        trace_dir: &Path,
+        report: &IterationReport,
+        trial: &TrialData,
+        input: &[DVector<f64>],
+    ) -> Result<()> {
+        let setup = self.setup;
+        let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
+        write_trace(&path, &setup.reference, trial, input)?;
+        let trial_domain = setup.controllers[index].law.gain.is_trial_domain();
+        let plant_is_model = self.rig.is_none() && setup.scenario.plant_is_model() && !trial_domain;
+        self.record(|state| {
+            let run = &mut state.summary.runs[index];
+            run.per_iteration.push(summary_of(report, plant_is_model));
+            run.iterations = run.per_iteration.len();
+            if index == 0 {
+                state.last_trial = Some(trial.clone());
+            }
+        })
+    }
+
+    /// σ̄ ≥ 1 breaks eq. (27)'s guarantee: a warning for the pointwise laws with an
+    /// acceleration term (the only ones whose σ̄ can reach 1).
+    fn warn_if_not_contracting(&self, controller: &ControllerSetup, report: &IterationReport) {
+        let law = &controller.law;
+        if law.gain.is_trial_domain() || law.acceleration_weight == 0.0 {
+            return;
+        }
+        for (sigma, on) in [
+            (report.contraction, "the model"),
+            (report.plant_contraction, "the true plant"),
+        ] {
+            if let Some(sigma) = sigma.filter(|&s| s >= 1.0) {
+                self.observer.note(&format!(
+                    "{:>16} {:<16} warning: σ̄ = {sigma:.3} ≥ 1 on {on} at j = {}, eq. (27) does not hold; convergence is not guaranteed",
+                    "", controller.name, report.iteration
+                ));
+            }
+        }
+    }
+
+    /// The PD baseline trial.
+    fn baseline(&self, gains: PdGains, plant: &mut dyn Plant) -> Result<()> {
+        let setup = self.setup;
+        let controls = setup.model.controls();
+        let trial = ilc::pd_baseline(plant, &setup.reference, controls, gains, setup.lambda);
+        match trial {
+            Ok((m, trial)) => {
+                let zero = vec![DVector::zeros(controls); setup.reference.len()];
+                let path = self.out.join("traces").join("pd.csv");
+                write_trace(&path, &setup.reference, &trial, &zero)?;
+                self.observer.note(&format!(
+                    "{:>16} {:<16} RMS {:.5}  max {:.5}",
+                    self.name(),
+                    "pd",
+                    m.rms,
+                    m.max_error
+                ));
+                self.record(|state| {
+                    state.summary.pd_baseline = Some(BaselineSummary {
+                        kp: gains.kp,
+                        kv: gains.kv,
+                        rms: m.rms,
+                        max_error: m.max_error,
+                        final_error: m.final_error,
+                    });
+                    state.pd_trial = Some(trial);
+                })
+            }
+            Err(e) => {
+                self.observer.note(&format!(
+                    "{:>16} {:<16} PD baseline failed: {e}",
+                    self.name(),
+                    "pd"
+                ));
+                self.record(|state| state.summary.pd_error = Some(e.to_string()))
+            }
+        }
+    }
+
+    /// The first fault of a learning run on the rig, if any.
+    fn fault(&self) -> Option<String> {
+        self.lock()
+            .summary
+            .runs
+            .iter()
+            .find_map(|r| r.error.clone())
+    }
+}
+
+/// The message of a caught panic (`panic!` with a `String` or a `&str`; empty otherwise).
+pub(crate) fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+        .unwrap_or_default()
+}
+
+/// The phases on the twin: each job on its own thread with its own copy of the twin (results
+/// do not depend on the scheduling: every trial's noise is drawn from (seed, iteration)).
+fn run_on_twin(context: &RunContext, phases: &[Vec<Job>]) -> Vec<Result<()>> {
+    let joined = |job: Job, result: std::thread::Result<Result<()>>| {
+        result.unwrap_or_else(|panic| {
+            let (who, index) = match job {
+                Job::Learn(i) => (context.setup.controllers[i].name.as_str(), Some(i)),
+                Job::Baseline(_) => ("pd", None),
+            };
+            let message = format!("the {who} run panicked: {}", panic_message(&*panic));
+            let mut state = context.lock();
+            match index {
+                Some(i) => state.summary.runs[i].error = Some(message.clone()),
+                None => state.summary.pd_error = Some(message.clone()),
+            }
+            Err(anyhow::anyhow!(message))
+        })
+    };
+    let mut results = Vec::new();
+    for phase in phases {
+        results.extend(std::thread::scope(|scope| {
+            let jobs: Vec<_> = phase
+                .iter()
+                .map(|&job| {
+                    let run = move || context.run_job(job, &mut context.setup.twin_plant());
+                    (job, scope.spawn(run))
+                })
+                .collect();
+            jobs.into_iter()
+                .map(|(job, handle)| joined(job, handle.join()))
+                .collect::<Vec<_>>()
+        }));
+    }
+    results
+}
+
+/// The phases on the rig, one job at a time on the one arm. After a fault (device, envelope,
+/// Ctrl-C) the rig stays off: a PD trial still to come is recorded as not run.
+fn run_on_rig(
+    setup: &RunSetup,
+    out: &Path,
+    state: &Mutex<State>,
+    observer: &dyn RunObserver,
+    phases: &[Vec<Job>],
+    session: Session,
+) -> Result<Vec<Result<()>>> {
+    let Session {
+        mut plant,
+        log,
+        emulator,
+        summary: base,
+    } = session;
+    let snapshot = || snapshot_of(&base, &log, emulator.as_ref());
+    let context = RunContext {
+        setup,
+        out,
+        state,
+        observer,
+        rig: Some(&snapshot),
+    };
+    let mut results = Vec::new();
+    for &job in phases.iter().flatten() {
+        match (job, context.fault()) {
+            (Job::Baseline(_), Some(fault)) => {
+                context.record(|s| {
+                    s.summary.pd_error = Some(format!(
+                        "not run: the learning run ended with a fault ({fault})"
+                    ));
+                })?;
+            }
+            _ => results.push(context.run_job(job, plant.as_mut())),
+        }
+    }
+    // The rig turns its torque off when dropped: the emulator must still be running then.
+    drop(plant);
+    context.lock().summary.rig = Some(snapshot());
+    if let Some(e) = emulator {
+        e.stop();
+    }
+    Ok(results)
+}
+
+/// Runs every controller of `scenario` (and the PD baseline), writing `summary.json` and
+/// `traces/CONTROLLER/iteration-NN.csv` into `options.out` as each trial ends; `observer`
+/// hears of every trial and of the end, also when the run stops with an error.
+pub fn run_scenario(
+    scenario: &Scenario,
+    options: &RunOptions,
+    observer: &dyn RunObserver,
+) -> Result<Summary> {
+    let out = options.out.as_path();
+    let traces = out.join("traces");
+    std::fs::create_dir_all(&traces).with_context(|| format!("creating {}", traces.display()))?;
+    let setup = RunSetup::new(scenario, options.hardware.is_some())?;
+    let state = Mutex::new(State {
+        summary: setup.empty_summary(),
+        last_trial: None,
+        pd_trial: None,
+    });
+    let phases = schedule(&setup);
+    let results = match &options.hardware {
+        None => {
+            let context = RunContext {
+                setup: &setup,
+                out,
+                state: &state,
+                observer,
+                rig: None,
+            };
+            context.record(|_| {})?;
+            run_on_twin(&context, &phases)
+        }
+        Some(target) => {
+            let session = open_session(scenario, &setup.twin, target, options.interrupt.clone());
+            let session = session.inspect_err(|e| {
+                let mut st = state
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                st.summary.runs[0].error = Some(format!("{e:#}"));
+            });
+            match session {
+                Ok(session) => run_on_rig(&setup, out, &state, observer, &phases, session)?,
+                Err(e) => vec![Err(e)],
+            }
+        }
+    };
+    finish(&setup, out, state, results, observer)
+}
+
+/// The run's last save (`complete` when every job succeeded), and the observer's last word.
+fn finish(
+    setup: &RunSetup,
+    out: &Path,
+    state: Mutex<State>,
+    results: Vec<Result<()>>,
+    observer: &dyn RunObserver,
+) -> Result<Summary> {
+    let mut state = state
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    state.summary.complete = results.iter().all(Result::is_ok);
+    write_json_atomically(&out.join("summary.json"), &state.summary)?;
+    if let Err(e) = results.into_iter().collect::<Result<Vec<()>>>() {
+        observer.run_finished(setup.scenario, out, &state.summary, None);
+        return Err(e);
+    }
+    let traces = RunTraces {
+        reference: reference_trace(&setup.reference),
+        last: state.last_trial.as_ref().map(trial_trace),
+        pd: state.pd_trial.as_ref().map(trial_trace),
+    };
+    observer.run_finished(setup.scenario, out, &state.summary, Some(&traces));
+    Ok(state.summary)
+}

@@ -1,0 +1,450 @@
+//! Parameter sweeps: scenario files run over a grid of overrides (the cartesian product of
+//! axes) or over named cases, each cell a normal run of the scenario's own controller in its
+//! own folder, cells side by side on all cores (schema in `docs/scenarios.md`, "Sweeps").
+
+use crate::plan::{Scenario, load_scenario};
+use crate::run::{RunObserver, RunOptions, panic_message, run_scenario};
+use anyhow::{Context, Result};
+use softilc_files::{
+    AxisSummary, CellSummary, Overrides, RobotFileError, ScenarioError, Summary, SweepSpec,
+    SweepSummary, cell_spec, cell_text, describe_overrides, grid, plain, read_ron,
+    write_json_atomically,
+};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// The cells' indices, the expected longest first, so that no long cell starts last and leaves
+/// the other cores idle (results do not depend on the order). The estimate is the trial time
+/// times the iteration budget, ×3 with noise: measured, noisy learned inputs make the integrator
+/// take 3–7× more steps (`robustness.ron`'s noise cells against its nominal ones).
+fn longest_first(cells: &[SweepCell]) -> Vec<usize> {
+    let cost = |c: &SweepCell| {
+        let spec = &c.scenario_run.spec;
+        let noisy = spec.plant.actuator_noise > 0.0
+            || (0..c
+                .scenario_run
+                .robot
+                .output
+                .dim(c.scenario_run.robot.model.chain()))
+                .any(|i| spec.plant.measurement_noise.component(i) > 0.0);
+        c.scenario_run.trajectory().duration()
+            * spec.stop.max_iterations as f64
+            * if noisy { 3.0 } else { 1.0 }
+    };
+    let mut order: Vec<usize> = (0..cells.len()).collect();
+    order.sort_by(|&a, &b| cost(&cells[b]).total_cmp(&cost(&cells[a])));
+    order
+}
+
+/// One run of a sweep: a scenario with a set of overrides.
+#[derive(Debug, Clone)]
+pub struct SweepCell {
+    /// The scenario's name (`cells/SCENARIO/`).
+    pub scenario: String,
+    /// The cell's name (`cells/SCENARIO/NAME/`): the case's, or `kp=10_kv=0.5` on a grid.
+    pub name: String,
+    /// The overrides, as written.
+    pub overrides: Overrides,
+    /// On a grid, the index of each axis' value; for cases, the case's index.
+    pub index: Vec<usize>,
+    /// The scenario with the overrides applied, checked, its controller alone.
+    pub scenario_run: Scenario,
+}
+
+impl SweepCell {
+    /// The cell's folder, relative to the output folder.
+    pub fn folder(&self) -> PathBuf {
+        Path::new("cells").join(&self.scenario).join(&self.name)
+    }
+}
+
+/// A loaded, checked sweep: every cell built before any runs.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// The file as written.
+    pub spec: SweepSpec,
+    /// Where it was.
+    pub path: PathBuf,
+    /// The scenarios' names, in the file's order.
+    pub scenarios: Vec<String>,
+    /// Every cell: scenario by scenario, then grid combinations (last axis fastest) or cases.
+    pub cells: Vec<SweepCell>,
+}
+
+/// Why a sweep could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// Reading or parsing the sweep file failed (with line and column).
+    #[error(transparent)]
+    File(#[from] RobotFileError),
+    /// The file is inconsistent.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// Sweep file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A scenario it names could not be read.
+    #[error("{path}: scenario {scenario}: {source}")]
+    Scenario {
+        /// Sweep file.
+        path: PathBuf,
+        /// The scenario, as written.
+        scenario: String,
+        /// Cause.
+        source: Box<ScenarioError>,
+    },
+    /// A cell's overrides do not apply, or give no valid scenario.
+    #[error("{path}: cell {cell:?} of scenario {scenario} ({overrides}): {message}")]
+    Cell {
+        /// Sweep file.
+        path: PathBuf,
+        /// Scenario name.
+        scenario: String,
+        /// Cell name.
+        cell: String,
+        /// The cell's overrides, `field = value, …`.
+        overrides: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Reads a sweep file, loads its scenarios, and applies and checks every cell's overrides.
+pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
+    let spec: SweepSpec = read_ron(path)?;
+    let invalid = |message: String| SweepError::Invalid {
+        path: path.to_owned(),
+        message,
+    };
+    if spec.scenarios.is_empty() {
+        return Err(invalid(
+            "scenarios must name at least one scenario file".into(),
+        ));
+    }
+    // Each combination: (name, overrides, index).
+    let combinations: Vec<(String, Overrides, Vec<usize>)> = match (&spec.axes, &spec.cases) {
+        (Some(_), Some(_)) | (None, None) => {
+            return Err(invalid(
+                "give exactly one of axes (a grid) and cases (named cases)".into(),
+            ));
+        }
+        (Some(axes), None) => grid(axes).map_err(invalid)?,
+        (None, Some(cases)) => {
+            if cases.is_empty() {
+                return Err(invalid("cases is empty".into()));
+            }
+            let mut names: Vec<&str> = Vec::new();
+            for c in cases {
+                if !plain(&c.name) {
+                    return Err(invalid(format!(
+                        "case name {:?} must be a plain folder name (it names cells/SCENARIO/NAME/)",
+                        c.name
+                    )));
+                }
+                if names.contains(&c.name.as_str()) {
+                    return Err(invalid(format!("case name {:?} is used twice", c.name)));
+                }
+                names.push(&c.name);
+            }
+            cases
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (c.name.clone(), c.set.clone(), vec![i]))
+                .collect()
+        }
+    };
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut scenarios: Vec<(String, Scenario)> = Vec::new();
+    for file in &spec.scenarios {
+        let scenario = load_scenario(&base.join(file)).map_err(|source| SweepError::Scenario {
+            path: path.to_owned(),
+            scenario: file.clone(),
+            source: Box::new(source),
+        })?;
+        if let Some((other, _)) = scenarios
+            .iter()
+            .find(|(_, s)| s.spec.name == scenario.spec.name)
+        {
+            return Err(invalid(format!(
+                "scenarios {other} and {file} are both named {:?} (it names cells/{}/)",
+                scenario.spec.name, scenario.spec.name
+            )));
+        }
+        if !plain(&scenario.spec.name) {
+            return Err(invalid(format!(
+                "scenario {file}: its name {:?} is no plain folder name",
+                scenario.spec.name
+            )));
+        }
+        scenarios.push((file.clone(), scenario));
+    }
+    let applies = |index: &[usize], scenario: &str| match (&spec.cases, index) {
+        (Some(cases), [k]) => cases[*k]
+            .only
+            .as_ref()
+            .is_none_or(|names| names.iter().any(|n| n == scenario)),
+        _ => true,
+    };
+    for case in spec.cases.iter().flatten() {
+        if let Some(name) = case
+            .only
+            .iter()
+            .flatten()
+            .find(|n| !scenarios.iter().any(|(_, s)| &s.spec.name == *n))
+        {
+            return Err(invalid(format!(
+                "case {:?}: only names {name:?}, which is none of the sweep's scenarios",
+                case.name
+            )));
+        }
+    }
+    let mut cells = Vec::new();
+    for (_, scenario) in &scenarios {
+        for (name, overrides, index) in &combinations {
+            if !applies(index, &scenario.spec.name) {
+                continue;
+            }
+            let cell_error = |message: String| SweepError::Cell {
+                path: path.to_owned(),
+                scenario: scenario.spec.name.clone(),
+                cell: name.clone(),
+                overrides: describe_overrides(overrides),
+                message,
+            };
+            let spec = cell_spec(&scenario.spec, &spec.set, overrides).map_err(&cell_error)?;
+            // `from_spec` checks the scenario, its twin included.
+            let built =
+                Scenario::from_spec(spec, &scenario.path).map_err(|e| cell_error(e.to_string()))?;
+            cells.push(SweepCell {
+                scenario: scenario.spec.name.clone(),
+                name: name.clone(),
+                overrides: overrides.clone(),
+                index: index.clone(),
+                scenario_run: built,
+            });
+        }
+    }
+    Ok(Sweep {
+        path: path.to_owned(),
+        scenarios: scenarios.into_iter().map(|(_, s)| s.spec.name).collect(),
+        spec,
+        cells,
+    })
+}
+
+/// How to run a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// Cells run at once (at least 1).
+    pub jobs: usize,
+}
+
+impl SweepOptions {
+    /// Into `out`, one cell per core.
+    pub fn new(out: PathBuf) -> Self {
+        Self {
+            out,
+            jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        }
+    }
+}
+
+/// Whoever watches a sweep: every cell's run, each finished cell, the end.
+pub trait SweepObserver: Sync {
+    /// What watches each cell's run (the figures of the cell, say).
+    fn cell_observer(&self) -> &dyn RunObserver;
+    /// Cell `done` of `total` finished: `line` says how.
+    fn cell_finished(&self, _line: &str) {}
+    /// Every cell finished: `summary` is complete on disk. An error (the table could not be
+    /// written) fails the sweep.
+    fn sweep_finished(&self, _sweep: &Sweep, _out: &Path, _summary: &SweepSummary) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// The figures of a finished run.
+fn record(cell: &mut CellSummary, summary: &Summary, scenario: &Scenario) {
+    let stop = scenario.stop_rule();
+    let measure = |r: &softilc_files::IterationSummary| match stop.measure {
+        ilc::StopMeasure::Rms => r.rms,
+        ilc::StopMeasure::FinalError => r.final_error,
+    };
+    cell.converged = summary.converged();
+    cell.iterations = summary.iterations();
+    cell.iterations_to_tolerance = summary
+        .per_iteration()
+        .iter()
+        .find(|r| measure(r) < stop.tolerance)
+        .map(|r| r.iteration);
+    cell.final_rms = summary.per_iteration().last().map(|r| r.rms);
+    cell.final_error = summary.per_iteration().last().map(|r| r.final_error);
+    cell.error = summary.runs.first().and_then(|r| r.error.clone());
+}
+
+/// Whether an error came from the file system (which aborts the sweep).
+fn is_io(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.is::<std::io::Error>())
+}
+
+fn save(out: &Path, summary: &SweepSummary) -> Result<()> {
+    write_json_atomically(&out.join("summary.json"), summary)
+}
+
+/// Runs every cell of `sweep` (`options.jobs` at a time, each a normal quiet run of its
+/// scenario's controller into `options.out/cells/SCENARIO/CELL/`), rewriting
+/// `options.out/summary.json` as each ends, then tells `observer` (which writes the table and
+/// heat maps, `softilc-report`). A cell that fails (diverged, a trial failed, a panic) is
+/// recorded and the sweep goes on; a file-system error stops it (the summary says
+/// `complete: false`).
+pub fn run_sweep(
+    sweep: &Sweep,
+    options: &SweepOptions,
+    observer: &dyn SweepObserver,
+) -> Result<SweepSummary> {
+    let out = &options.out;
+    let start = Instant::now();
+    let cells_dir = out.join("cells");
+    std::fs::create_dir_all(&cells_dir)
+        .with_context(|| format!("creating {}", cells_dir.display()))?;
+    let jobs = options.jobs.clamp(1, sweep.cells.len().max(1));
+    let summary = SweepSummary {
+        sweep: sweep.spec.name.clone(),
+        description: sweep.spec.description.clone(),
+        file: sweep.path.display().to_string(),
+        measure: sweep.spec.measure,
+        set: sweep.spec.set.clone(),
+        axes: sweep
+            .spec
+            .axes
+            .iter()
+            .flatten()
+            .map(|a| AxisSummary {
+                field: a.field.clone(),
+                values: a.values.clone(),
+            })
+            .collect(),
+        cases: sweep
+            .spec
+            .cases
+            .iter()
+            .flatten()
+            .map(|c| c.name.clone())
+            .collect(),
+        scenarios: sweep.scenarios.clone(),
+        cells: sweep
+            .cells
+            .iter()
+            .map(|c| CellSummary {
+                scenario: c.scenario.clone(),
+                cell: c.name.clone(),
+                index: c.index.clone(),
+                folder: c.folder().display().to_string(),
+                overrides: c.overrides.clone(),
+                done: false,
+                converged: false,
+                iterations: 0,
+                iterations_to_tolerance: None,
+                final_rms: None,
+                final_error: None,
+                error: None,
+                seconds: None,
+            })
+            .collect(),
+        complete: false,
+        jobs,
+        wall_time: 0.0,
+    };
+    save(out, &summary)?;
+    let state = Mutex::new(summary);
+    let lock = || {
+        state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    };
+    let next = AtomicUsize::new(0);
+    let finished = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let failure: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+    let fail = |e: anyhow::Error| {
+        stop.store(true, Ordering::SeqCst);
+        let mut f = failure
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if f.is_none() {
+            *f = Some(e);
+        }
+    };
+    let total = sweep.cells.len();
+    let order = longest_first(&sweep.cells);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| {
+                while !stop.load(Ordering::SeqCst) {
+                    let Some(&i) = order.get(next.fetch_add(1, Ordering::SeqCst)) else {
+                        break;
+                    };
+                    let cell = &sweep.cells[i];
+                    let began = Instant::now();
+                    let run_options = RunOptions::simulated(out.join(cell.folder()));
+                    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        run_scenario(&cell.scenario_run, &run_options, observer.cell_observer())
+                    }));
+                    let mut s = lock();
+                    let entry = &mut s.cells[i];
+                    entry.done = true;
+                    entry.seconds = Some(began.elapsed().as_secs_f64());
+                    match run {
+                        Ok(Ok(summary)) => record(entry, &summary, &cell.scenario_run),
+                        Ok(Err(e)) => {
+                            entry.error = Some(format!("run failed: {e:#}"));
+                            if is_io(&e) {
+                                fail(e.context(format!("cell {}", cell.folder().display())));
+                            }
+                        }
+                        Err(panic) => {
+                            entry.error =
+                                Some(format!("the run panicked: {}", panic_message(&*panic)));
+                        }
+                    }
+                    let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                    let line = format!(
+                        "[{done:>w$}/{total}] {} {}: {} ({:.1} s)",
+                        entry.scenario,
+                        entry.cell,
+                        cell_text(entry),
+                        entry.seconds.unwrap_or(0.0),
+                        w = total.to_string().len()
+                    );
+                    s.wall_time = start.elapsed().as_secs_f64();
+                    if let Err(e) = save(out, &s) {
+                        fail(e);
+                    }
+                    drop(s);
+                    observer.cell_finished(&line);
+                }
+            });
+        }
+    });
+    let mut summary = state
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    summary.wall_time = start.elapsed().as_secs_f64();
+    if let Some(e) = failure
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+    {
+        // The summary says what finished; it may itself be what could not be written.
+        let _ = save(out, &summary);
+        return Err(e.context(format!("sweep {}", sweep.path.display())));
+    }
+    summary.complete = true;
+    save(out, &summary)?;
+    observer.sweep_finished(sweep, out, &summary)?;
+    Ok(summary)
+}

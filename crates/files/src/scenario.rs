@@ -1,0 +1,611 @@
+//! Scenario files: a robot, how the true plant differs, the reference, the controller, the
+//! stopping rule and the baseline (schema in `docs/scenarios.md`).
+
+use crate::robot::{PayloadSpec, RobotFileError, read_ron};
+use nalgebra::DVector;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A scenario file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Scenario")]
+pub struct ScenarioSpec {
+    /// Scenario name (the file is named after it).
+    pub name: String,
+    /// What the paper case is, in a line.
+    #[serde(default)]
+    pub description: String,
+    /// Robot file, relative to the scenario file.
+    pub robot: String,
+    /// Differences of the true plant.
+    #[serde(default)]
+    pub plant: PlantSpec,
+    /// The desired output.
+    pub reference: ReferenceSpec,
+    /// Initial configuration; default: the reference's start through the inverse of `h`.
+    #[serde(default)]
+    pub initial_q: Option<Vec<f64>>,
+    /// The learning controller (default: every field at its default).
+    #[serde(default)]
+    pub controller: ControllerSpec,
+    /// Algorithm 1's stopping rule (default: RMS < 0.005 within 10 trials).
+    #[serde(default)]
+    pub stop: StopSpec,
+    /// PD baseline gains, when the case compares with PD.
+    #[serde(default)]
+    pub baseline: Option<GainsSpec>,
+    /// Controllers run alongside on the same plant (e.g. u₀ = 0 against eq. 25).
+    #[serde(default)]
+    pub variants: Vec<VariantSpec>,
+    /// Sampling and integration.
+    #[serde(default)]
+    pub simulation: SimulationSpec,
+    /// Durations (s) to replay the whole scenario at, a speed series: each is a full run
+    /// with the reference retimed (hit windows keep their times). Empty: one run.
+    #[serde(default)]
+    pub speed_series: Vec<f64>,
+}
+
+/// The true plant: its own robot (or the learning model's), scaled, plus what the learning
+/// does not know about.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// Robot file of the true plant, relative to the scenario (default: the scenario's robot).
+    #[serde(default)]
+    pub robot: Option<String>,
+    /// Multiplicative errors applied to the plant only (default: all 1).
+    #[serde(default)]
+    pub scale: Option<ScaleSpec>,
+    /// Payloads unknown to the learning model (the robot file's payload syntax).
+    #[serde(default)]
+    pub payloads: Vec<PayloadSpec>,
+    /// Tip hits.
+    #[serde(default)]
+    pub hits: Vec<HitSpec>,
+    /// σ of the noise on `y`, `ẏ` (output units): one value, or one per output component.
+    #[serde(default)]
+    pub measurement_noise: GainValue,
+    /// σ of the generalised actuator noise ξ.
+    #[serde(default)]
+    pub actuator_noise: f64,
+    /// Added to the initial configuration.
+    #[serde(default)]
+    pub initial_error: Vec<f64>,
+    /// Seed of the random draws.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// Multiplicative errors of the true plant (every factor > 0, default 1).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScaleSpec {
+    /// Bending stiffness `κ` and `κ_φ`.
+    #[serde(default)]
+    pub kappa: Factor,
+    /// Mass and rotational inertia of every segment (payloads excepted).
+    #[serde(default)]
+    pub mass: Factor,
+    /// Every damping coefficient (`d`, `d_φ`, `d_δL`).
+    #[serde(default)]
+    pub damping: Factor,
+    /// Axial stiffness `κ_δL`.
+    #[serde(default)]
+    pub kappa_dl: Factor,
+    /// Tendon distance from the backbone `ρ`.
+    #[serde(default)]
+    pub tendon_radius: Factor,
+}
+
+/// A scale factor: a finite number > 0, checked as the file is read (the error has its line).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Factor(pub f64);
+
+impl Default for Factor {
+    fn default() -> Self {
+        Factor(1.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for Factor {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let x = f64::deserialize(deserializer)?;
+        if x.is_finite() && x > 0.0 {
+            Ok(Factor(x))
+        } else {
+            Err(serde::de::Error::custom(format!(
+                "a scale factor must be a finite number > 0 (got {x})"
+            )))
+        }
+    }
+}
+
+/// A hit.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HitSpec {
+    /// Iterations (0-based).
+    pub iterations: Vec<usize>,
+    /// Start (s).
+    pub start: f64,
+    /// End (s).
+    pub end: f64,
+    /// Tip force (N, base frame).
+    pub force: (f64, f64, f64),
+}
+
+/// Reference keyword.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ReferenceSpec {
+    /// Minimum jerk.
+    MinimumJerk {
+        /// Start output.
+        from: Vec<f64>,
+        /// End output.
+        to: Vec<f64>,
+        /// s.
+        duration: f64,
+    },
+    /// Minimum-jerk legs through points.
+    Waypoints {
+        /// Points, start first.
+        points: Vec<Vec<f64>>,
+        /// s.
+        duration: f64,
+    },
+    /// Constant output from an initial output.
+    Constant {
+        /// Where the robot starts (output).
+        from: Vec<f64>,
+        /// The held output.
+        value: Vec<f64>,
+        /// s.
+        duration: f64,
+    },
+    /// A closed periodic path from rest: `start + a(t) (centre + amplitude ⊙ sin(2π f t + φ))`.
+    Lissajous {
+        /// Where the robot starts (output).
+        start: Vec<f64>,
+        /// The path's centre, relative to `start`.
+        centre: Vec<f64>,
+        /// Amplitude per component.
+        amplitude: Vec<f64>,
+        /// Hz, per component.
+        frequency: Vec<f64>,
+        /// rad, per component.
+        phase: Vec<f64>,
+        /// s: the minimum-jerk envelope's ramp from 0 to 1, in (0, duration].
+        ramp: f64,
+        /// s.
+        duration: f64,
+    },
+}
+
+/// Learning gain keyword.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GainSpec {
+    /// Eq. (34).
+    Paper {
+        /// ζ.
+        zeta: f64,
+        /// b_M (default: λ_max(M) on the desired trajectory).
+        #[serde(default)]
+        inertia_bound: Option<f64>,
+    },
+    /// ζ (∂h M⁻¹ A)⁺.
+    ModelInverse {
+        /// ζ.
+        zeta: f64,
+    },
+    /// `(∂h A)⁺`: the static input inverse (eq. 34 with ζ = b_M = 1).
+    InputInverse,
+
+    /// Υ = I.
+    Identity,
+    /// Norm-optimal ILC on the trial linearisation (docs/learning.md, "Norm-optimal ILC").
+    NormOptimal {
+        /// Q: one weight per output component, or one for all (default 1).
+        #[serde(default = "unit_weight")]
+        q: GainValue,
+        /// R: one weight per controller input, or one for all (default 1e-4).
+        #[serde(default = "default_input_weight")]
+        r: GainValue,
+    },
+    /// Gradient ILC `β Gᵀ Q e` with `β = step / λ_max(GᵀQG)`.
+    Gradient {
+        /// Relative step, in (0, 2) (default 1).
+        #[serde(default = "unit_step")]
+        step: f64,
+        /// Q: one weight per output component, or one for all (default 1).
+        #[serde(default = "unit_weight")]
+        q: GainValue,
+    },
+}
+
+fn unit_weight() -> GainValue {
+    GainValue::Uniform(1.0)
+}
+
+fn default_input_weight() -> GainValue {
+    GainValue::Uniform(DEFAULT_INPUT_WEIGHT)
+}
+
+fn unit_step() -> f64 {
+    1.0
+}
+
+/// `NormOptimal`'s default R weight (per controller input unit², against Q = 1 per output
+/// unit²): docs/learning.md, "Norm-optimal ILC", gives how it was chosen.
+pub const DEFAULT_INPUT_WEIGHT: f64 = 1e-4;
+
+impl GainSpec {
+    /// The gain's weights against the sizes of the output (`outputs`) and input (`controls`).
+    pub fn check(&self, what: &str, outputs: usize, controls: usize) -> Result<(), String> {
+        match self {
+            GainSpec::NormOptimal { q, r } => {
+                q.check_weights(&format!("{what} NormOptimal q"), outputs, "output")?;
+                r.check_weights(
+                    &format!("{what} NormOptimal r"),
+                    controls,
+                    "controller input",
+                )
+            }
+            GainSpec::Gradient { step, q } => {
+                if !(step.is_finite() && *step > 0.0 && *step < 2.0) {
+                    return Err(format!(
+                        "{what} Gradient step must be in (0, 2) (got {step})"
+                    ));
+                }
+                q.check_weights(&format!("{what} Gradient q"), outputs, "output")
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Initial guess keyword.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub enum GuessSpec {
+    /// u₀ = 0.
+    Zero,
+    /// Eq. (25).
+    ModelBased,
+    /// The input the scenario's PD baseline applied (its feedback, sampled): learning starts
+    /// from the recorded feedback trial. Needs `baseline`.
+    Baseline,
+}
+
+/// Where the PD terms enter.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub enum TermsSpec {
+    /// Through Υ (the paper).
+    ThroughGain,
+    /// Directly (split gain).
+    Direct,
+}
+
+/// The learning controller. Every optional field's default is the value the shipped
+/// scenarios use; the defaults, and why, are tabled once in `docs/scenarios.md`
+/// ("Controller defaults"). A controller written as `()` is the shipped law on the rig twin.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// Υ (default `InputInverse`).
+    #[serde(default = "default_gain")]
+    pub gain: GainSpec,
+    /// K_P: one value, or one per output component (default 15).
+    #[serde(default = "default_kp")]
+    pub kp: GainValue,
+    /// K_V: one value, or one per output component (default 0.5).
+    #[serde(default = "default_kv")]
+    pub kv: GainValue,
+    /// Weight of the acceleration term (default 0; 1 is the paper's law).
+    #[serde(default)]
+    pub acceleration_weight: f64,
+    /// Where `K_P e + K_V ė` enter (default ThroughGain).
+    #[serde(default)]
+    pub feedback_terms: Option<TermsSpec>,
+    /// u₀ (default `ModelBased`, eq. 25).
+    #[serde(default = "default_guess")]
+    pub initial_guess: GuessSpec,
+    /// Damping of the inverse in Υ, relative to its largest singular value (default: the
+    /// model's, 0.3 with a Pcc or Poly segment, else 0); bounds the gain where the model is
+    /// nearly singular (PCC near straight).
+    #[serde(default)]
+    pub inverse_damping: Option<f64>,
+    /// Zero-phase Q-filter cut-off (Hz), off by default.
+    #[serde(default)]
+    pub q_filter_hz: Option<f64>,
+    /// Tendon pre-tension ū (N), tendon robots only (default 1).
+    #[serde(default)]
+    pub pretension: Option<f64>,
+    /// Tendon tension bounds (N) (default 0.1 … 100).
+    #[serde(default)]
+    pub tension_limits: Option<(f64, f64)>,
+    /// λ of the λ-norm (1/s, default 1).
+    #[serde(default)]
+    pub lambda: Option<f64>,
+}
+
+impl Default for ControllerSpec {
+    /// Every field at its default (`docs/scenarios.md`, "Controller defaults").
+    fn default() -> Self {
+        Self {
+            gain: default_gain(),
+            kp: default_kp(),
+            kv: default_kv(),
+            acceleration_weight: 0.0,
+            feedback_terms: None,
+            initial_guess: default_guess(),
+            inverse_damping: None,
+            q_filter_hz: None,
+            pretension: None,
+            tension_limits: None,
+            lambda: None,
+        }
+    }
+}
+
+// Controller defaults (docs/scenarios.md, "Controller defaults"): change them there too.
+fn default_gain() -> GainSpec {
+    GainSpec::InputInverse
+}
+fn default_kp() -> GainValue {
+    GainValue::Uniform(15.0)
+}
+fn default_kv() -> GainValue {
+    GainValue::Uniform(0.5)
+}
+fn default_guess() -> GuessSpec {
+    GuessSpec::ModelBased
+}
+/// Default tendon pre-tension ū (N).
+pub const DEFAULT_PRETENSION: f64 = 1.0;
+/// Default tendon tension bounds (N).
+pub const DEFAULT_TENSION_LIMITS: (f64, f64) = (0.1, 100.0);
+
+/// A per-output value as written: `10.0`, or `[10.0, 10.0, 500.0]` (one per output component).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum GainValue {
+    /// The same gain on every component.
+    Uniform(f64),
+    /// One gain per output component.
+    PerOutput(Vec<f64>),
+}
+
+impl Default for GainValue {
+    fn default() -> Self {
+        GainValue::Uniform(0.0)
+    }
+}
+
+impl GainValue {
+    /// The value of component `i` of `outputs`.
+    pub fn component(&self, i: usize) -> f64 {
+        match self {
+            GainValue::Uniform(k) => *k,
+            GainValue::PerOutput(k) => k.get(i).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// One weight per component of `len` (checked by `check_weights` first).
+    pub fn weights(&self, len: usize) -> DVector<f64> {
+        DVector::from_fn(len, |i, _| self.component(i))
+    }
+
+    /// Weights: one value or one per component of `of` (`len` of them), each finite and > 0.
+    pub fn check_weights(&self, what: &str, len: usize, of: &str) -> Result<(), String> {
+        let values: Vec<f64> = match self {
+            GainValue::Uniform(k) => vec![*k],
+            GainValue::PerOutput(k) if k.len() != len => {
+                return Err(format!(
+                    "{what} has {} weights, the {of} has {len} components",
+                    k.len()
+                ));
+            }
+            GainValue::PerOutput(k) => k.clone(),
+        };
+        match values.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
+            Some(w) => Err(format!("{what} weights must be finite and > 0 (got {w})")),
+            None => Ok(()),
+        }
+    }
+
+    /// Gains: one value or one per output component (`outputs`), each finite.
+    pub fn check(&self, what: &str, outputs: usize) -> Result<(), String> {
+        match self {
+            GainValue::PerOutput(k) if k.len() != outputs => Err(format!(
+                "{what} has {} entries, the robot's output has {outputs} components",
+                k.len()
+            )),
+            GainValue::Uniform(k) if !k.is_finite() => Err(format!("{what} must be finite")),
+            GainValue::PerOutput(k) if k.iter().any(|g| !g.is_finite()) => {
+                Err(format!("{what} must be finite"))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// A variant: a name and the controller fields it changes.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariantSpec {
+    /// Variant name.
+    pub name: String,
+    /// Changed gain.
+    #[serde(default)]
+    pub gain: Option<GainSpec>,
+    /// Changed K_P.
+    #[serde(default)]
+    pub kp: Option<GainValue>,
+    /// Changed K_V.
+    #[serde(default)]
+    pub kv: Option<GainValue>,
+    /// Changed acceleration weight.
+    #[serde(default)]
+    pub acceleration_weight: Option<f64>,
+    /// Changed PD-term placement.
+    #[serde(default)]
+    pub feedback_terms: Option<TermsSpec>,
+    /// Changed initial guess.
+    #[serde(default)]
+    pub initial_guess: Option<GuessSpec>,
+    /// Changed damping of the inverse.
+    #[serde(default)]
+    pub inverse_damping: Option<f64>,
+}
+
+/// Stopping rule (defaults in `docs/scenarios.md`, "Controller defaults").
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopSpec {
+    /// Tolerance (default 0.005).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// `Rms` (default) or `FinalError`.
+    #[serde(default)]
+    pub measure: Option<MeasureSpec>,
+    /// Trials at most (default 10).
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: usize,
+}
+
+impl Default for StopSpec {
+    fn default() -> Self {
+        Self {
+            tolerance: default_tolerance(),
+            measure: None,
+            max_iterations: default_max_iterations(),
+        }
+    }
+}
+
+fn default_tolerance() -> f64 {
+    0.005
+}
+fn default_max_iterations() -> usize {
+    10
+}
+
+/// Stop measure keyword.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub enum MeasureSpec {
+    /// RMS.
+    Rms,
+    /// Final-time error.
+    FinalError,
+}
+
+/// PD gains.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsSpec {
+    /// K_P.
+    pub kp: f64,
+    /// K_V.
+    pub kv: f64,
+}
+
+/// Sampling and integration.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSpec {
+    /// Control period (s, default 0.01).
+    #[serde(default = "period")]
+    pub sample_period: f64,
+    /// Integration method (default `Esdirk34`).
+    #[serde(default)]
+    pub method: MethodSpec,
+    /// Relative tolerance of `Esdirk34` / `Bdf` (default 1e-4).
+    #[serde(default = "rtol")]
+    pub rtol: f64,
+    /// Absolute tolerance of `Esdirk34` / `Bdf` (default 1e-6).
+    #[serde(default = "atol")]
+    pub atol: f64,
+    /// A `Pcc` bend below this ends a trial (rad, default 1e-4): the model is singular at 0.
+    #[serde(default = "pcc_min_bend")]
+    pub pcc_min_bend: f64,
+}
+
+fn pcc_min_bend() -> f64 {
+    1e-4
+}
+
+fn period() -> f64 {
+    0.01
+}
+fn rtol() -> f64 {
+    1e-4
+}
+fn atol() -> f64 {
+    1e-6
+}
+
+/// The integrator of a scenario's trials.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum MethodSpec {
+    /// ESDIRK3(4), error-controlled (the default).
+    #[default]
+    Esdirk34,
+    /// Variable-order BDF, error-controlled (needs ~100× tighter tolerances for the same accuracy).
+    Bdf,
+    /// Fixed-step RK4 with step `dt` (s), for comparison only.
+    Rk4 {
+        /// Step (s).
+        dt: f64,
+    },
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        Self {
+            sample_period: period(),
+            method: MethodSpec::default(),
+            rtol: rtol(),
+            atol: atol(),
+            pcc_min_bend: pcc_min_bend(),
+        }
+    }
+}
+
+/// Why a scenario could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// Reading or parsing failed.
+    #[error(transparent)]
+    File(#[from] RobotFileError),
+    /// The robot named by the scenario failed.
+    #[error("{path}: robot {robot}: {source}")]
+    Robot {
+        /// Scenario file.
+        path: PathBuf,
+        /// Robot file.
+        robot: String,
+        /// Cause.
+        source: RobotFileError,
+    },
+    /// The contents are inconsistent.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// Scenario file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Reads a scenario file into its spec (robots are not loaded: see `softilc-experiment`).
+pub fn read_scenario_spec(path: &Path) -> Result<ScenarioSpec, RobotFileError> {
+    read_ron(path)
+}
+
+/// Parses a scenario file's text, as if read from `path`.
+pub fn parse_scenario_spec(text: &str, path: &Path) -> Result<ScenarioSpec, RobotFileError> {
+    crate::robot::parse_ron(text, path)
+}

@@ -1,0 +1,222 @@
+//! What the command line shows and draws while a run goes on: a progress bar or a line per
+//! iteration on stderr, and the figures and page of each run as it ends.
+
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use softilc_experiment::{RunObserver, Scenario, Sweep, SweepObserver};
+use softilc_files::{RunTraces, Summary, SweepSummary};
+use std::collections::HashMap;
+use std::io::IsTerminal;
+use std::path::Path;
+use std::sync::{Mutex, PoisonError};
+
+/// How a run reports progress on stderr: a bar on a terminal, one line per iteration when
+/// stderr is a pipe or file (logs, CI), nothing with `--quiet`.
+enum Progress {
+    Bar(ProgressBar),
+    Lines,
+    Quiet,
+}
+
+impl Progress {
+    fn start(
+        quiet: bool,
+        bars: &MultiProgress,
+        scenario: &str,
+        controller: &str,
+        iterations: usize,
+    ) -> Self {
+        if quiet {
+            return Progress::Quiet;
+        }
+        if !std::io::stderr().is_terminal() {
+            return Progress::Lines;
+        }
+        let bar = bars.add(ProgressBar::new(iterations as u64));
+        bar.set_style(
+            ProgressStyle::with_template("{prefix} [{bar:24}] j {pos}/{len}  {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(format!("{scenario:>16} {controller:<16}"));
+        Progress::Bar(bar)
+    }
+
+    fn iteration(&self, prefix: (&str, &str), report: &ilc::IterationReport) {
+        let sigma = match (report.contraction, report.plant_contraction) {
+            (Some(model), Some(truth)) if (model - truth).abs() > 5e-4 * model.abs() => {
+                format!("  σ̄ {model:.3} (true plant {truth:.3})")
+            }
+            (Some(model), _) => format!("  σ̄ {model:.3}"),
+            (None, _) => String::new(),
+        };
+        let predicted = report
+            .predicted_rms
+            .map_or(String::new(), |p| format!(" (predicted {p:.5})"))
+            + if report.rejected { " rejected" } else { "" };
+        let figures = format!(
+            "RMS {:.5}{predicted}  max {:.5}{sigma}",
+            report.metrics.rms, report.metrics.max_error
+        );
+        match self {
+            Progress::Bar(bar) => {
+                bar.set_position(report.iteration as u64 + 1);
+                bar.set_message(figures);
+            }
+            Progress::Lines => eprintln!(
+                "{:>16} {:<16} j = {:>2}  {figures}",
+                prefix.0, prefix.1, report.iteration
+            ),
+            Progress::Quiet => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Progress::Bar(bar) = self {
+            // Leaves the bar where the run stopped (converged early, or failed).
+            bar.abandon();
+        }
+    }
+}
+
+/// The command line's [`RunObserver`]: progress on stderr (unless quiet), each controller's
+/// learning curve as it ends, and every figure and the page when the run ends.
+pub struct Reporter {
+    quiet: bool,
+    bars: MultiProgress,
+    progress: Mutex<HashMap<String, Progress>>,
+    /// Held while a figure is drawn: two controllers never write the same file at once.
+    drawing: Mutex<()>,
+}
+
+impl Reporter {
+    /// A reporter; `quiet` shows nothing on stderr but warnings.
+    pub fn new(quiet: bool) -> Self {
+        Self {
+            quiet,
+            bars: MultiProgress::new(),
+            progress: Mutex::new(HashMap::new()),
+            drawing: Mutex::new(()),
+        }
+    }
+
+    /// A figure that cannot be drawn is a warning: the summary and traces are on disk.
+    fn draw(&self, scenario: &Scenario, figure: impl FnOnce() -> anyhow::Result<()>) {
+        let _drawing = self.drawing.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Err(e) = figure() {
+            eprintln!("{:>16} warning: {e:#}", scenario.spec.name);
+        }
+    }
+}
+
+impl RunObserver for Reporter {
+    fn controller_started(&self, scenario: &Scenario, controller: &str, budget: usize) {
+        let bar = Progress::start(
+            self.quiet,
+            &self.bars,
+            &scenario.spec.name,
+            controller,
+            budget,
+        );
+        let mut progress = self.progress.lock().unwrap_or_else(PoisonError::into_inner);
+        progress.insert(controller.to_owned(), bar);
+    }
+
+    fn iteration(&self, scenario: &Scenario, controller: &str, report: &ilc::IterationReport) {
+        let progress = self.progress.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(bar) = progress.get(controller) {
+            bar.iteration((&scenario.spec.name, controller), report);
+        }
+    }
+
+    fn note(&self, line: &str) {
+        if self.quiet {
+            return;
+        }
+        if std::io::stderr().is_terminal() {
+            self.bars
+                .println(line)
+                .unwrap_or_else(|_| eprintln!("{line}"));
+        } else {
+            eprintln!("{line}");
+        }
+    }
+
+    fn controller_finished(
+        &self,
+        scenario: &Scenario,
+        controller: &str,
+        out: &Path,
+        summary: &Summary,
+    ) {
+        let progress = self.progress.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(bar) = progress.get(controller) {
+            bar.finish();
+        }
+        drop(progress);
+        let tolerance = scenario.stop_rule().tolerance;
+        let dir = out.join("figures");
+        self.draw(scenario, || {
+            std::fs::create_dir_all(&dir)?;
+            softilc_report::draw_rms_figure(&dir, summary, tolerance)
+        });
+    }
+
+    fn run_finished(
+        &self,
+        scenario: &Scenario,
+        out: &Path,
+        summary: &Summary,
+        traces: Option<&RunTraces>,
+    ) {
+        if let Some(traces) = traces {
+            let tolerance = scenario.stop_rule().tolerance;
+            let dir = out.join("figures");
+            self.draw(scenario, || {
+                std::fs::create_dir_all(&dir)?;
+                softilc_report::draw_run_figures(&dir, &scenario.robot, summary, traces, tolerance)
+            });
+        }
+        softilc_report::write_page_or_warn(out, &scenario.path, summary);
+    }
+}
+
+/// The command line's [`SweepObserver`]: each cell's figures and page, a line per finished
+/// cell (unless quiet), then the table and heat maps.
+pub struct SweepReporter {
+    quiet: bool,
+    cells: Reporter,
+}
+
+impl SweepReporter {
+    /// A reporter; `quiet` shows no line per cell.
+    pub fn new(quiet: bool) -> Self {
+        Self {
+            quiet,
+            cells: Reporter::new(true),
+        }
+    }
+}
+
+impl SweepObserver for SweepReporter {
+    fn cell_observer(&self) -> &dyn RunObserver {
+        &self.cells
+    }
+
+    fn cell_finished(&self, line: &str) {
+        if !self.quiet {
+            eprintln!("{line}");
+        }
+    }
+
+    fn sweep_finished(
+        &self,
+        sweep: &Sweep,
+        out: &Path,
+        summary: &SweepSummary,
+    ) -> anyhow::Result<()> {
+        for warning in softilc_report::write_sweep_report(out, &sweep.spec, summary)? {
+            eprintln!("{warning}");
+        }
+        Ok(())
+    }
+}
