@@ -6,12 +6,27 @@
 //! [`RunObserver`] hears of every trial and of the end (the `softilc` command draws figures
 //! and a progress bar there).
 //!
-//! ```no_run
+//! ```
 //! use softilc_experiment::{RunOptions, Silent, load_scenario, run_scenario};
 //!
-//! let scenario = load_scenario("scenarios/track.ron".as_ref())?;
-//! let summary = run_scenario(&scenario, &RunOptions::simulated("out/track".into()), &Silent)?;
-//! println!("converged: {} after {} trials", summary.converged(), summary.iterations());
+//! let dir = std::env::temp_dir().join(format!("softilc-experiment-doc-{}", std::process::id()));
+//! std::fs::create_dir_all(&dir)?;
+//! std::fs::write(dir.join("arm.ron"), r#"Robot(
+//!     name: "arm", gravity: (0.0, 0.0, -9.81),
+//!     segments: [(parametrization: DeltaPcc(d_delta: 1.0), length: 0.098, mass: 0.1,
+//!                 inertia: (3e-5, 3e-5, 0.0), kappa: 10.0, kappa_dl: 2000.0, d: 0.5, d_dl: 20.0)],
+//!     actuation: TipTendons(radius: 0.02),
+//! )"#)?;
+//! std::fs::write(dir.join("reach.ron"), r#"Scenario(
+//!     name: "reach", robot: "arm.ron",
+//!     reference: MinimumJerk(from: [0.0, 0.0, 0.0], to: [0.1, 0.0, 0.0], duration: 1.0),
+//!     stop: (tolerance: 1e-3, max_iterations: 3),
+//! )"#)?;
+//! let scenario = load_scenario(&dir.join("reach.ron"))?;
+//! let summary = run_scenario(&scenario, &RunOptions::simulated(dir.join("out")), &Silent)?;
+//! let rms = summary.per_iteration().iter().map(|i| i.rms).collect::<Vec<_>>();
+//! assert!(rms.last() < rms.first(), "the error fell: {rms:?}");
+//! assert!(dir.join("out/summary.json").exists() && dir.join("out/traces/ilc/iteration-00.csv").exists());
 //! # Ok::<(), anyhow::Error>(())
 //! ```
 
