@@ -1,7 +1,21 @@
 //! The heat map of a two-axis parameter sweep: one coloured square per cell, the value written
 //! in it, a colour bar, and cells without a value (a failed run) drawn grey with a mark.
 
-use super::*;
+use std::ops::Range;
+use std::path::Path;
+
+use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, ValueFormatter};
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::axis::{Axis, LogAxis, map_linear, padded};
+use super::data::{extent, positive, usable};
+use super::font::{draw_title, font};
+use super::legend::fit_text;
+use super::render::{Figure, render};
+use super::{HEIGHT, TITLE_HEIGHT, WIDTH};
 
 /// One cell of a [`HeatMap`].
 #[derive(Debug, Clone, PartialEq)]
@@ -320,7 +334,12 @@ impl HeatMap<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use ab_glyph::Font as _;
+    use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+    use plotters::style::{BLACK, RGBColor, WHITE};
+
+    use super::{Bands, text_colour, viridis};
+    use crate::figures::font::fonts;
 
     #[test]
     fn viridis_runs_from_dark_to_light_and_clamps() {

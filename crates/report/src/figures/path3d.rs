@@ -1,7 +1,23 @@
 //! The 3D path of a Cartesian task: the reference and the measured tip paths in one perspective
 //! view at one scale on all three axes, with their shadows on the floor of the box.
 
-use super::*;
+use std::ops::Range;
+use std::path::Path;
+
+use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, ValueFormatter};
+use plotters::coord::ranged3d::Cartesian3d;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::axis::Axis;
+use super::data::{extent, usable};
+use super::font::{draw_title, font};
+use super::legend::{Glyph, legend_row};
+use super::render::{Figure, render};
+use super::{PALETTE, TITLE_HEIGHT, WIDTH};
 
 /// Tip paths in 3D (metres, base frame): the reference dashed black, each measured path solid in
 /// its own colour, in one perspective view. The three axes share one scale (a circle looks like a
@@ -86,19 +102,21 @@ fn runs3d(points: &[[f64; 3]], up: f64) -> Vec<Vec<(f64, f64, f64)>> {
     out
 }
 
-impl Figure for Path3dFigure<'_> {
-    fn size(&self) -> (u32, u32) {
-        (WIDTH, PATH3D_HEIGHT)
-    }
+/// The box the paths are drawn in: one half-width for all three axes, around each axis' own centre.
+struct Bounds {
+    x: Axis,
+    y: Axis,
+    height: Vertical,
+    /// The half-width, m.
+    half: f64,
+}
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
-        root.fill(&WHITE)?;
-        let (title_area, body) = root.split_vertically(TITLE_HEIGHT);
-        draw_title(&title_area, self.title)?;
-        let (plot, legend_area) =
-            body.split_vertically(PATH3D_HEIGHT - TITLE_HEIGHT - LEGEND_HEIGHT);
+/// The chart the paths are drawn on: x across, `up · z` up, y into the picture.
+type Chart3d<'a, DB> = ChartContext<'a, DB, Cartesian3d<Axis, Vertical, Axis>>;
 
-        // One half-width for all three axes, around each axis' own centre.
+impl Path3dFigure<'_> {
+    /// The box around every usable point, the reference's too.
+    fn bounds(&self) -> Bounds {
         let all = || {
             self.paths
                 .iter()
@@ -117,22 +135,22 @@ impl Figure for Path3dFigure<'_> {
             0.01
         };
         let axis = |c: f64| Axis::new((c - half, c + half), 4.0, 0.0);
-        let (x, y) = (axis(spans[0].0), axis(spans[1].0));
-        let up = self.up;
-        let height = Vertical(axis(up * spans[2].0), up);
-        let floor = height.0.lo;
+        Bounds {
+            x: axis(spans[0].0),
+            y: axis(spans[1].0),
+            height: Vertical(axis(self.up * spans[2].0), self.up),
+            half,
+        }
+    }
 
-        let mut chart = ChartBuilder::on(&plot).margin(24).build_cartesian_3d(
-            x.clone(),
-            height.clone(),
-            y.clone(),
-        )?;
-        chart.with_projection(|mut p| {
-            p.yaw = 0.62;
-            p.pitch = 0.32;
-            p.scale = 0.82;
-            p.into_matrix()
-        });
+    /// The box's grid and tick labels, and the axis names at the far ends of three box edges.
+    fn draw_axes<DB: DrawingBackend>(
+        &self,
+        chart: &mut Chart3d<'_, DB>,
+        b: &Bounds,
+    ) -> DrawResult<(), DB> {
+        let (x, y, height, up) = (&b.x, &b.y, &b.height, self.up);
+        let floor = height.0.lo;
         // plotters' 3D axes call the plain formatter; these give the round, real-minus labels.
         let (x_label, y_label) = (|v: &f64| x.label(*v), |v: &f64| y.label(*v));
         let height_label = |v: &f64| height.0.label(up * v);
@@ -147,9 +165,8 @@ impl Figure for Path3dFigure<'_> {
             .max_light_lines(0)
             .draw()?;
 
-        // Axis names at the far ends of three box edges.
         let name_style = font(19.0).pos(Pos::new(HPos::Center, VPos::Center));
-        let outside = 0.18 * half;
+        let outside = 0.18 * b.half;
         chart.draw_series([
             Text::new(
                 "x (m)",
@@ -167,9 +184,16 @@ impl Figure for Path3dFigure<'_> {
                 name_style,
             ),
         ])?;
+        Ok(())
+    }
 
-        let colour = |i: usize| PALETTE[i % PALETTE.len()];
-        // Shadows on the floor, under everything.
+    /// The shadows on the floor (under everything), the paths, the reference and the start dots.
+    fn draw_paths<DB: DrawingBackend>(
+        &self,
+        chart: &mut Chart3d<'_, DB>,
+        floor: f64,
+    ) -> DrawResult<(), DB> {
+        let up = self.up;
         let shadows = self.paths.iter().map(|(_, p)| *p).chain([self.reference]);
         for points in shadows {
             for run in runs3d(points, up) {
@@ -185,7 +209,6 @@ impl Figure for Path3dFigure<'_> {
         for run in runs3d(self.reference, up) {
             chart.draw_series([DashedPathElement::new(run, 7, 5, BLACK.stroke_width(2))])?;
         }
-        // Where each path starts.
         let starts = self
             .paths
             .iter()
@@ -195,7 +218,11 @@ impl Figure for Path3dFigure<'_> {
         for (p, c) in starts {
             chart.draw_series([Circle::new(p, 5, c.filled())])?;
         }
+        Ok(())
+    }
 
+    /// The reference, each path, and the shadows.
+    fn legend_entries(&self) -> Vec<(Glyph, String)> {
         let mut entries = vec![(Glyph::Dashed(BLACK, 7, 5), "reference".to_owned())];
         entries.extend(
             self.paths
@@ -204,6 +231,41 @@ impl Figure for Path3dFigure<'_> {
                 .map(|(i, (label, _))| (Glyph::Line(colour(i)), (*label).to_owned())),
         );
         entries.push((Glyph::Line(SHADOW), "on the floor".to_owned()));
-        legend_row(&legend_area, &entries)
+        entries
+    }
+}
+
+/// Path `i`'s colour.
+fn colour(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+impl Figure for Path3dFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (WIDTH, PATH3D_HEIGHT)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<(), DB> {
+        root.fill(&WHITE)?;
+        let (title_area, body) = root.split_vertically(TITLE_HEIGHT);
+        draw_title(&title_area, self.title)?;
+        let (plot, legend_area) =
+            body.split_vertically(PATH3D_HEIGHT - TITLE_HEIGHT - LEGEND_HEIGHT);
+
+        let bounds = self.bounds();
+        let mut chart = ChartBuilder::on(&plot).margin(24).build_cartesian_3d(
+            bounds.x.clone(),
+            bounds.height.clone(),
+            bounds.y.clone(),
+        )?;
+        chart.with_projection(|mut p| {
+            p.yaw = 0.62;
+            p.pitch = 0.32;
+            p.scale = 0.82;
+            p.into_matrix()
+        });
+        self.draw_axes(&mut chart, &bounds)?;
+        self.draw_paths(&mut chart, bounds.height.0.lo)?;
+        legend_row(&legend_area, &self.legend_entries())
     }
 }
