@@ -125,37 +125,59 @@ pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
             "scenarios must name at least one scenario file".into(),
         ));
     }
-    // Each combination: (name, overrides, index).
-    let combinations: Vec<(String, Overrides, Vec<usize>)> = match (&spec.axes, &spec.cases) {
+    let combinations = combinations(&spec).map_err(invalid)?;
+    let scenarios = load_scenarios(&spec, path)?;
+    check_case_scenarios(&spec, &scenarios).map_err(invalid)?;
+    let cells = build_cells(&spec, path, &scenarios, &combinations)?;
+    Ok(Sweep {
+        path: path.to_owned(),
+        scenarios: scenarios.into_iter().map(|(_, s)| s.spec.name).collect(),
+        spec,
+        cells,
+    })
+}
+
+/// A cell of the sweep before a scenario is chosen: its name, overrides and index.
+type Combination = (String, Overrides, Vec<usize>);
+
+/// The grid's combinations, or the named cases.
+fn combinations(spec: &SweepSpec) -> Result<Vec<Combination>, String> {
+    match (&spec.axes, &spec.cases) {
         (Some(_), Some(_)) | (None, None) => {
-            return Err(invalid(
-                "give exactly one of axes (a grid) and cases (named cases)".into(),
-            ));
+            Err("give exactly one of axes (a grid) and cases (named cases)".into())
         }
-        (Some(axes), None) => grid(axes).map_err(invalid)?,
+        (Some(axes), None) => grid(axes),
         (None, Some(cases)) => {
             if cases.is_empty() {
-                return Err(invalid("cases is empty".into()));
+                return Err("cases is empty".into());
             }
             let mut names: Vec<&str> = Vec::new();
             for c in cases {
                 if !plain(&c.name) {
-                    return Err(invalid(format!(
+                    return Err(format!(
                         "case name {:?} must be a plain folder name (it names cells/SCENARIO/NAME/)",
                         c.name
-                    )));
+                    ));
                 }
                 if names.contains(&c.name.as_str()) {
-                    return Err(invalid(format!("case name {:?} is used twice", c.name)));
+                    return Err(format!("case name {:?} is used twice", c.name));
                 }
                 names.push(&c.name);
             }
-            cases
+            Ok(cases
                 .iter()
                 .enumerate()
                 .map(|(i, c)| (c.name.clone(), c.set.clone(), vec![i]))
-                .collect()
+                .collect())
         }
+    }
+}
+
+/// The sweep's scenarios, as written and loaded; their names must differ and name folders.
+fn load_scenarios(spec: &SweepSpec, path: &Path) -> Result<Vec<(String, Scenario)>, SweepError> {
+    let invalid = |message: String| SweepError::Invalid {
+        path: path.to_owned(),
+        message,
     };
     let base = path.parent().unwrap_or(Path::new("."));
     let mut scenarios: Vec<(String, Scenario)> = Vec::new();
@@ -182,13 +204,11 @@ pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
         }
         scenarios.push((file.clone(), scenario));
     }
-    let applies = |index: &[usize], scenario: &str| match (&spec.cases, index) {
-        (Some(cases), [k]) => cases[*k]
-            .only
-            .as_ref()
-            .is_none_or(|names| names.iter().any(|n| n == scenario)),
-        _ => true,
-    };
+    Ok(scenarios)
+}
+
+/// Every scenario a case's `only` names is one of the sweep's.
+fn check_case_scenarios(spec: &SweepSpec, scenarios: &[(String, Scenario)]) -> Result<(), String> {
     for case in spec.cases.iter().flatten() {
         if let Some(name) = case
             .only
@@ -196,15 +216,32 @@ pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
             .flatten()
             .find(|n| !scenarios.iter().any(|(_, s)| &s.spec.name == *n))
         {
-            return Err(invalid(format!(
+            return Err(format!(
                 "case {:?}: only names {name:?}, which is none of the sweep's scenarios",
                 case.name
-            )));
+            ));
         }
     }
+    Ok(())
+}
+
+/// Every cell: each scenario with each combination that applies to it, built and checked.
+fn build_cells(
+    spec: &SweepSpec,
+    path: &Path,
+    scenarios: &[(String, Scenario)],
+    combinations: &[Combination],
+) -> Result<Vec<SweepCell>, SweepError> {
+    let applies = |index: &[usize], scenario: &str| match (&spec.cases, index) {
+        (Some(cases), [k]) => cases[*k]
+            .only
+            .as_ref()
+            .is_none_or(|names| names.iter().any(|n| n == scenario)),
+        _ => true,
+    };
     let mut cells = Vec::new();
-    for (_, scenario) in &scenarios {
-        for (name, overrides, index) in &combinations {
+    for (_, scenario) in scenarios {
+        for (name, overrides, index) in combinations {
             if !applies(index, &scenario.spec.name) {
                 continue;
             }
@@ -228,12 +265,7 @@ pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
             });
         }
     }
-    Ok(Sweep {
-        path: path.to_owned(),
-        scenarios: scenarios.into_iter().map(|(_, s)| s.spec.name).collect(),
-        spec,
-        cells,
-    })
+    Ok(cells)
 }
 
 /// How to run a sweep.
@@ -296,41 +328,22 @@ fn save(out: &Path, summary: &SweepSummary) -> Result<()> {
     write_json_atomically(&out.join("summary.json"), summary)
 }
 
-/// Runs every cell of `sweep` (`options.jobs` at a time, each a normal quiet run of its
-/// scenario's controller into `options.out/cells/SCENARIO/CELL/`), rewriting
-/// `options.out/summary.json` as each ends, then tells `observer` (which writes the table and
-/// heat maps, `softilc-report`). A cell that fails (diverged, a trial failed, a panic) is
-/// recorded and the sweep goes on; a file-system error stops it (the summary says
-/// `complete: false`).
-pub fn run_sweep(
-    sweep: &Sweep,
-    options: &SweepOptions,
-    observer: &dyn SweepObserver,
-) -> Result<SweepSummary> {
-    let out = &options.out;
-    let start = Instant::now();
-    let cells_dir = out.join("cells");
-    std::fs::create_dir_all(&cells_dir)
-        .with_context(|| format!("creating {}", cells_dir.display()))?;
-    let jobs = options.jobs.clamp(1, sweep.cells.len().max(1));
-    let summary = SweepSummary {
-        sweep: sweep.spec.name.clone(),
-        description: sweep.spec.description.clone(),
+/// The sweep's summary before any cell ran.
+fn empty_summary(sweep: &Sweep, jobs: usize) -> SweepSummary {
+    let spec = &sweep.spec;
+    SweepSummary {
+        sweep: spec.name.clone(),
+        description: spec.description.clone(),
         file: sweep.path.display().to_string(),
-        measure: sweep.spec.measure,
-        set: sweep.spec.set.clone(),
-        axes: sweep
-            .spec
-            .axes
-            .iter()
-            .flatten()
+        measure: spec.measure,
+        set: spec.set.clone(),
+        axes: (spec.axes.iter().flatten())
             .map(|a| AxisSummary {
                 field: a.field.clone(),
                 values: a.values.clone(),
             })
             .collect(),
-        cases: sweep
-            .spec
+        cases: spec
             .cases
             .iter()
             .flatten()
@@ -359,86 +372,137 @@ pub fn run_sweep(
         complete: false,
         jobs,
         wall_time: 0.0,
-    };
-    save(out, &summary)?;
-    let state = Mutex::new(summary);
-    let lock = || {
-        state
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-    };
-    let next = AtomicUsize::new(0);
-    let finished = AtomicUsize::new(0);
-    let stop = AtomicBool::new(false);
-    let failure: Mutex<Option<anyhow::Error>> = Mutex::new(None);
-    let fail = |e: anyhow::Error| {
-        stop.store(true, Ordering::SeqCst);
-        let mut f = failure
+    }
+}
+
+/// What the sweep's worker threads share.
+struct Workers<'a> {
+    sweep: &'a Sweep,
+    out: &'a Path,
+    observer: &'a dyn SweepObserver,
+    start: Instant,
+    state: Mutex<SweepSummary>,
+    /// Cells in the order they are taken (longest first).
+    order: Vec<usize>,
+    next: AtomicUsize,
+    finished: AtomicUsize,
+    stop: AtomicBool,
+    /// The first error that stops the sweep (the file system's).
+    failure: Mutex<Option<anyhow::Error>>,
+}
+
+impl Workers<'_> {
+    fn fail(&self, e: anyhow::Error) {
+        self.stop.store(true, Ordering::SeqCst);
+        let mut f = self
+            .failure
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         if f.is_none() {
             *f = Some(e);
         }
+    }
+
+    /// Takes the next cell until none is left or the sweep stops.
+    fn work(&self) {
+        while !self.stop.load(Ordering::SeqCst) {
+            let Some(&i) = self.order.get(self.next.fetch_add(1, Ordering::SeqCst)) else {
+                break;
+            };
+            self.run_cell(i);
+        }
+    }
+
+    /// Cell `i`'s run, recorded in the summary, which is saved.
+    fn run_cell(&self, i: usize) {
+        let cell = &self.sweep.cells[i];
+        let began = Instant::now();
+        let run_options = RunOptions::simulated(self.out.join(cell.folder()));
+        let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run_scenario(
+                &cell.scenario_run,
+                &run_options,
+                self.observer.cell_observer(),
+            )
+        }));
+        let mut s = self
+            .state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let entry = &mut s.cells[i];
+        entry.done = true;
+        entry.seconds = Some(began.elapsed().as_secs_f64());
+        match run {
+            Ok(Ok(summary)) => record(entry, &summary, &cell.scenario_run),
+            Ok(Err(e)) => {
+                entry.error = Some(format!("run failed: {e:#}"));
+                if is_io(&e) {
+                    self.fail(e.context(format!("cell {}", cell.folder().display())));
+                }
+            }
+            Err(panic) => {
+                entry.error = Some(format!("the run panicked: {}", panic_message(&*panic)));
+            }
+        }
+        let done = self.finished.fetch_add(1, Ordering::SeqCst) + 1;
+        let total = self.sweep.cells.len();
+        let line = format!(
+            "[{done:>w$}/{total}] {} {}: {} ({:.1} s)",
+            entry.scenario,
+            entry.cell,
+            cell_text(entry),
+            entry.seconds.unwrap_or(0.0),
+            w = total.to_string().len()
+        );
+        s.wall_time = self.start.elapsed().as_secs_f64();
+        if let Err(e) = save(self.out, &s) {
+            self.fail(e);
+        }
+        drop(s);
+        self.observer.cell_finished(&line);
+    }
+}
+
+/// Runs every cell of `sweep` (`options.jobs` at a time, each a normal run of its scenario's
+/// controller into `options.out/cells/SCENARIO/CELL/`), rewriting `options.out/summary.json`
+/// as each ends, then tells `observer` (which writes the table and heat maps,
+/// `softilc-report`). A cell that fails (diverged, a trial failed, a panic) is recorded and
+/// the sweep goes on; a file-system error stops it (the summary says `complete: false`).
+pub fn run_sweep(
+    sweep: &Sweep,
+    options: &SweepOptions,
+    observer: &dyn SweepObserver,
+) -> Result<SweepSummary> {
+    let out = &options.out;
+    let cells_dir = out.join("cells");
+    std::fs::create_dir_all(&cells_dir)
+        .with_context(|| format!("creating {}", cells_dir.display()))?;
+    let jobs = options.jobs.clamp(1, sweep.cells.len().max(1));
+    let summary = empty_summary(sweep, jobs);
+    save(out, &summary)?;
+    let workers = Workers {
+        sweep,
+        out,
+        observer,
+        start: Instant::now(),
+        state: Mutex::new(summary),
+        order: longest_first(&sweep.cells),
+        next: AtomicUsize::new(0),
+        finished: AtomicUsize::new(0),
+        stop: AtomicBool::new(false),
+        failure: Mutex::new(None),
     };
-    let total = sweep.cells.len();
-    let order = longest_first(&sweep.cells);
     std::thread::scope(|scope| {
         for _ in 0..jobs {
-            scope.spawn(|| {
-                while !stop.load(Ordering::SeqCst) {
-                    let Some(&i) = order.get(next.fetch_add(1, Ordering::SeqCst)) else {
-                        break;
-                    };
-                    let cell = &sweep.cells[i];
-                    let began = Instant::now();
-                    let run_options = RunOptions::simulated(out.join(cell.folder()));
-                    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_scenario(&cell.scenario_run, &run_options, observer.cell_observer())
-                    }));
-                    let mut s = lock();
-                    let entry = &mut s.cells[i];
-                    entry.done = true;
-                    entry.seconds = Some(began.elapsed().as_secs_f64());
-                    match run {
-                        Ok(Ok(summary)) => record(entry, &summary, &cell.scenario_run),
-                        Ok(Err(e)) => {
-                            entry.error = Some(format!("run failed: {e:#}"));
-                            if is_io(&e) {
-                                fail(e.context(format!("cell {}", cell.folder().display())));
-                            }
-                        }
-                        Err(panic) => {
-                            entry.error =
-                                Some(format!("the run panicked: {}", panic_message(&*panic)));
-                        }
-                    }
-                    let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
-                    let line = format!(
-                        "[{done:>w$}/{total}] {} {}: {} ({:.1} s)",
-                        entry.scenario,
-                        entry.cell,
-                        cell_text(entry),
-                        entry.seconds.unwrap_or(0.0),
-                        w = total.to_string().len()
-                    );
-                    s.wall_time = start.elapsed().as_secs_f64();
-                    if let Err(e) = save(out, &s) {
-                        fail(e);
-                    }
-                    drop(s);
-                    observer.cell_finished(&line);
-                }
-            });
+            scope.spawn(|| workers.work());
         }
     });
-    let mut summary = state
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    summary.wall_time = start.elapsed().as_secs_f64();
-    if let Some(e) = failure
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-    {
+    let elapsed = workers.start.elapsed().as_secs_f64();
+    let mut summary =
+        (workers.state.into_inner()).unwrap_or_else(std::sync::PoisonError::into_inner);
+    summary.wall_time = elapsed;
+    let failure = (workers.failure.into_inner()).unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(e) = failure {
         // The summary says what finished; it may itself be what could not be written.
         let _ = save(out, &summary);
         return Err(e.context(format!("sweep {}", sweep.path.display())));

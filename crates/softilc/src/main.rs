@@ -346,40 +346,8 @@ fn robots(folder: &std::path::Path) -> Result<()> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Check { scenarios, json } => {
-            let mut failed = 0;
-            for path in &scenarios {
-                match check(path) {
-                    Ok(c) if json => out!(
-                        "{}",
-                        serde_json::to_string(&c).context("serialising the check")?
-                    ),
-                    Ok(c) => out!(
-                        "{}: ok: {} on {} ({} dof, {} inputs), {} samples, {} controller(s){} × {} trials",
-                        c.file,
-                        c.scenario,
-                        c.robot,
-                        c.dof,
-                        c.inputs,
-                        c.samples,
-                        c.controllers,
-                        if c.baseline { " and PD" } else { "" },
-                        c.max_iterations
-                    ),
-                    Err(e) => {
-                        failed += 1;
-                        eprintln!("error: {e:#}");
-                    }
-                }
-            }
-            if failed > 0 {
-                anyhow::bail!(
-                    "{failed} of {} scenario(s) failed the check",
-                    scenarios.len()
-                );
-            }
-        }
-        Command::Robots { folder } => robots(&folder)?,
+        Command::Check { scenarios, json } => check_all(&scenarios, json),
+        Command::Robots { folder } => robots(&folder),
         Command::Index {
             markdown,
             scenarios,
@@ -387,6 +355,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let page = softilc::write_results_index(&markdown, &scenarios, &out)?;
             eprintln!("wrote {}", page.display());
+            Ok(())
         }
         Command::Model {
             robot,
@@ -394,159 +363,227 @@ fn run(cli: Cli) -> Result<()> {
             qdot,
             u,
             json,
-        } => {
-            let robot = softilc::load_robot(&robot)?;
-            let report = softilc::evaluate(&robot, &q, qdot.as_deref(), u.as_deref())
-                .with_context(|| format!("evaluating robot {}", robot.name))?;
-            if json {
-                out!(
-                    "{}",
-                    serde_json::to_string(&report).context("serialising the report")?
-                );
-            } else {
-                out!("{}", report.to_text().trim_end());
-            }
-        }
+        } => model(&robot, &q, qdot.as_deref(), u.as_deref(), json),
         Command::Emulate {
             robot,
             motor_fault,
             imu_fault,
             imu_mount,
             imu_noise,
-        } => {
-            let stop = interrupt_flag()?;
-            let config = rig::EmulatorConfig {
-                motor_fault: motor_fault.as_deref().map(fault).transpose()?,
-                imu_fault: imu_fault.as_deref().map(fault).transpose()?,
-                ..rig::EmulatorConfig::default()
-            };
-            if !(imu_noise.is_finite() && imu_noise >= 0.0) {
-                anyhow::bail!(
-                    "--imu-noise must be a standard deviation >= 0 (rad), got {imu_noise}"
-                );
-            }
-            let m = mount(&imu_mount)?;
-            let mounting = rig::ImuMounting {
-                sensor_in_tip: nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::from(
-                    m,
-                )),
-                noise: imu_noise,
-                ..rig::ImuMounting::default()
-            };
-            softilc::emulate(&robot, config, mounting, &stop)?;
-        }
-        Command::Hw { command } => softilc::hw_command(
-            match command {
-                HwCommand::Scan { port, max_id } => softilc::HwRequest::Scan { port, max_id },
-                HwCommand::Ping { port, id } => softilc::HwRequest::Ping { port, id },
-                HwCommand::Calibrate {
-                    port,
-                    imu,
-                    scenario,
-                    out,
-                } => softilc::HwRequest::Calibrate {
-                    port,
-                    imu,
-                    scenario,
-                    out,
-                },
-            },
-            &*interrupt_flag()?,
-        )?,
+        } => emulate(&robot, motor_fault, imu_fault, &imu_mount, imu_noise),
+        Command::Hw { command } => softilc::hw_command(hw_request(command), &*interrupt_flag()?),
         Command::Sweep {
             sweep,
             out,
             jobs,
             quiet,
-        } => {
-            if jobs == Some(0) {
-                anyhow::bail!("--jobs must be at least 1");
-            }
-            let sweep = softilc::load_sweep(&sweep)?;
-            let mut options = softilc::SweepOptions::new(out.clone());
-            options.quiet = quiet;
-            if let Some(jobs) = jobs {
-                options.jobs = jobs;
-            }
-            let summary = softilc::run_sweep(&sweep, &options)?;
-            if !quiet {
-                let converged = summary.cells.iter().filter(|c| c.converged).count();
-                let stopped = summary.cells.iter().filter(|c| c.error.is_some()).count();
-                eprintln!(
-                    "{}: {} cells ({converged} converged, {stopped} stopped) in {:.1} s on {} jobs; results in {}",
-                    summary.sweep,
-                    summary.cells.len(),
-                    summary.wall_time,
-                    summary.jobs,
-                    out.display()
-                );
-            }
-        }
+        } => run_sweep(&sweep, out, jobs, quiet),
         Command::Run {
             scenario,
             out,
             quiet,
             hardware,
-        } => {
-            let scenario = softilc::load_scenario(&scenario)?;
-            let target = hardware.target()?;
-            let interrupt = if target.is_some() {
-                interrupt_flag()?
-            } else {
-                Arc::new(AtomicBool::new(false))
-            };
-            if target.is_some() && !scenario.spec.speed_series.is_empty() {
-                anyhow::bail!("speed series run on the simulated twin only");
-            }
-            let options = softilc::RunOptions {
-                out: out.clone(),
-                quiet,
-                hardware: target,
-                interrupt,
-            };
-            if !scenario.spec.speed_series.is_empty() {
-                let series = softilc::run_speed_series(&scenario, &options)?;
-                if !quiet {
-                    for p in &series.speed_series {
-                        eprintln!(
-                            "{}: t_f = {} s: {} after {} iterations (RMS {:.5}, PD {:.5})",
-                            series.scenario,
-                            p.duration,
-                            if p.converged {
-                                "converged"
-                            } else {
-                                "not converged"
-                            },
-                            p.iterations,
-                            p.rms_final.unwrap_or(f64::NAN),
-                            p.pd_rms.unwrap_or(f64::NAN)
-                        );
-                        if let Some(e) = &p.error {
-                            eprintln!("{}: t_f = {} s: {e}", series.scenario, p.duration);
-                        }
-                    }
-                }
-                return Ok(());
-            }
-            let summary = softilc::run_scenario(&scenario, &options)?;
-            if !quiet {
-                let last = summary.per_iteration().last().map_or(f64::NAN, |r| r.rms);
-                eprintln!(
-                    "{}: {} after {} iterations (RMS {:.5}); results in {}",
-                    summary.scenario,
-                    if summary.converged() {
-                        "converged"
-                    } else {
-                        "not converged"
-                    },
-                    summary.iterations(),
-                    last,
-                    out.display()
-                );
+        } => run_scenario(&scenario, out, quiet, &hardware),
+    }
+}
+
+/// `softilc check`: every file checked, the failures counted.
+fn check_all(scenarios: &[PathBuf], json: bool) -> Result<()> {
+    let mut failed = 0;
+    for path in scenarios {
+        match check(path) {
+            Ok(c) if json => out!(
+                "{}",
+                serde_json::to_string(&c).context("serialising the check")?
+            ),
+            Ok(c) => out!(
+                "{}: ok: {} on {} ({} dof, {} inputs), {} samples, {} controller(s){} × {} trials",
+                c.file,
+                c.scenario,
+                c.robot,
+                c.dof,
+                c.inputs,
+                c.samples,
+                c.controllers,
+                if c.baseline { " and PD" } else { "" },
+                c.max_iterations
+            ),
+            Err(e) => {
+                failed += 1;
+                eprintln!("error: {e:#}");
             }
         }
     }
+    if failed > 0 {
+        anyhow::bail!(
+            "{failed} of {} scenario(s) failed the check",
+            scenarios.len()
+        );
+    }
     Ok(())
+}
+
+/// `softilc model`: one evaluation, as text or JSON.
+fn model(
+    robot: &std::path::Path,
+    q: &[f64],
+    qdot: Option<&[f64]>,
+    u: Option<&[f64]>,
+    json: bool,
+) -> Result<()> {
+    let robot = softilc::load_robot(robot)?;
+    let report = softilc::evaluate(&robot, q, qdot, u)
+        .with_context(|| format!("evaluating robot {}", robot.name))?;
+    if json {
+        out!(
+            "{}",
+            serde_json::to_string(&report).context("serialising the report")?
+        );
+    } else {
+        out!("{}", report.to_text().trim_end());
+    }
+    Ok(())
+}
+
+/// `softilc emulate`: the devices on pseudo-terminals until Ctrl-C.
+fn emulate(
+    robot: &std::path::Path,
+    motor_fault: Option<String>,
+    imu_fault: Option<String>,
+    imu_mount: &[f64],
+    imu_noise: f64,
+) -> Result<()> {
+    let stop = interrupt_flag()?;
+    let config = rig::EmulatorConfig {
+        motor_fault: motor_fault.as_deref().map(fault).transpose()?,
+        imu_fault: imu_fault.as_deref().map(fault).transpose()?,
+        ..rig::EmulatorConfig::default()
+    };
+    if !(imu_noise.is_finite() && imu_noise >= 0.0) {
+        anyhow::bail!("--imu-noise must be a standard deviation >= 0 (rad), got {imu_noise}");
+    }
+    let m = mount(imu_mount)?;
+    let mounting = rig::ImuMounting {
+        sensor_in_tip: nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::from(m)),
+        noise: imu_noise,
+        ..rig::ImuMounting::default()
+    };
+    softilc::emulate(robot, config, mounting, &stop)
+}
+
+fn hw_request(command: HwCommand) -> softilc::HwRequest {
+    match command {
+        HwCommand::Scan { port, max_id } => softilc::HwRequest::Scan { port, max_id },
+        HwCommand::Ping { port, id } => softilc::HwRequest::Ping { port, id },
+        HwCommand::Calibrate {
+            port,
+            imu,
+            scenario,
+            out,
+        } => softilc::HwRequest::Calibrate {
+            port,
+            imu,
+            scenario,
+            out,
+        },
+    }
+}
+
+/// `softilc sweep`: every cell, then one line of the outcome.
+fn run_sweep(file: &std::path::Path, out: PathBuf, jobs: Option<usize>, quiet: bool) -> Result<()> {
+    if jobs == Some(0) {
+        anyhow::bail!("--jobs must be at least 1");
+    }
+    let sweep = softilc::load_sweep(file)?;
+    let mut options = softilc::SweepOptions::new(out.clone());
+    options.quiet = quiet;
+    if let Some(jobs) = jobs {
+        options.jobs = jobs;
+    }
+    let summary = softilc::run_sweep(&sweep, &options)?;
+    if !quiet {
+        let converged = summary.cells.iter().filter(|c| c.converged).count();
+        let stopped = summary.cells.iter().filter(|c| c.error.is_some()).count();
+        eprintln!(
+            "{}: {} cells ({converged} converged, {stopped} stopped) in {:.1} s on {} jobs; results in {}",
+            summary.sweep,
+            summary.cells.len(),
+            summary.wall_time,
+            summary.jobs,
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// `softilc run`: a scenario (or its speed series) on the twin or the rig.
+fn run_scenario(
+    file: &std::path::Path,
+    out: PathBuf,
+    quiet: bool,
+    hardware: &HardwareArgs,
+) -> Result<()> {
+    let scenario = softilc::load_scenario(file)?;
+    let target = hardware.target()?;
+    let interrupt = if target.is_some() {
+        interrupt_flag()?
+    } else {
+        Arc::new(AtomicBool::new(false))
+    };
+    if target.is_some() && !scenario.spec.speed_series.is_empty() {
+        anyhow::bail!("speed series run on the simulated twin only");
+    }
+    let options = softilc::RunOptions {
+        out: out.clone(),
+        quiet,
+        hardware: target,
+        interrupt,
+    };
+    if !scenario.spec.speed_series.is_empty() {
+        let series = softilc::run_speed_series(&scenario, &options)?;
+        if !quiet {
+            print_speed_series(&series);
+        }
+        return Ok(());
+    }
+    let summary = softilc::run_scenario(&scenario, &options)?;
+    if !quiet {
+        let last = summary.per_iteration().last().map_or(f64::NAN, |r| r.rms);
+        eprintln!(
+            "{}: {} after {} iterations (RMS {:.5}); results in {}",
+            summary.scenario,
+            if summary.converged() {
+                "converged"
+            } else {
+                "not converged"
+            },
+            summary.iterations(),
+            last,
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+fn print_speed_series(series: &softilc::SpeedSeriesSummary) {
+    for p in &series.speed_series {
+        eprintln!(
+            "{}: t_f = {} s: {} after {} iterations (RMS {:.5}, PD {:.5})",
+            series.scenario,
+            p.duration,
+            if p.converged {
+                "converged"
+            } else {
+                "not converged"
+            },
+            p.iterations,
+            p.rms_final.unwrap_or(f64::NAN),
+            p.pd_rms.unwrap_or(f64::NAN)
+        );
+        if let Some(e) = &p.error {
+            eprintln!("{}: t_f = {} s: {e}", series.scenario, p.duration);
+        }
+    }
 }
 
 fn main() -> ExitCode {

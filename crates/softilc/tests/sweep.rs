@@ -105,7 +105,9 @@ fn a_grid_runs_every_cell_into_its_folder_with_summary_table_and_heat_map() {
         let run = read_json(&folder.join("summary.json"));
         assert_eq!(run["runs"].as_array().map(Vec::len), Some(1));
         assert!(run["pd_baseline"].is_null());
-        let last = run["runs"][0]["per_iteration"][1]["rms"].as_f64().expect("rms");
+        let last = run["runs"][0]["per_iteration"][1]["rms"]
+            .as_f64()
+            .expect("rms");
         assert_eq!(
             c["final_rms"].as_f64(),
             Some(last),
