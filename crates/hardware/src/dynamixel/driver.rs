@@ -51,6 +51,35 @@ enum RxFail {
     Io(io::Error),
 }
 
+/// How one attempt at a transaction failed.
+enum Attempt {
+    /// No usable reply from motor `id` (timeout or corrupt reply; `address`: the register
+    /// asked for): worth repeating the whole transaction.
+    Unanswered {
+        fail: RxFail,
+        id: u8,
+        address: Option<u16>,
+    },
+    /// Repeating cannot help: the port failed, the motor refused, the request is invalid.
+    Final(DeviceError),
+}
+
+impl From<DeviceError> for Attempt {
+    fn from(e: DeviceError) -> Self {
+        Attempt::Final(e)
+    }
+}
+
+impl Attempt {
+    /// A failed receive from `id`: a port failure is final, a silent or garbled reply is not.
+    fn receive(fail: RxFail, id: u8, address: Option<u16>) -> Self {
+        match fail {
+            RxFail::Io(e) => Attempt::Final(io_err(e)),
+            fail => Attempt::Unanswered { fail, id, address },
+        }
+    }
+}
+
 /// A Protocol 2.0 master on one link.
 #[derive(Debug)]
 pub struct Protocol2<L: Link> {
@@ -66,6 +95,10 @@ pub struct Protocol2<L: Link> {
 
 fn err(kind: DeviceErrorKind, message: impl Into<String>) -> DeviceError {
     DeviceError::new(kind, message)
+}
+
+fn io_err(e: io::Error) -> DeviceError {
+    err(DeviceErrorKind::Io, format!("serial port: {e}"))
 }
 
 /// The error of a status packet with a nonzero error number.
@@ -122,17 +155,13 @@ impl<L: Link> Protocol2<L> {
         &self.alerts
     }
 
-    fn io_err(e: io::Error) -> DeviceError {
-        err(DeviceErrorKind::Io, format!("serial port: {e}"))
-    }
-
     /// Sends `self.tx`, dropping stale input first (half duplex: leftovers of an earlier,
     /// late reply would otherwise be taken for this one).
     fn send(&mut self) -> Result<(), DeviceError> {
-        self.link.discard_input().map_err(Self::io_err)?;
+        self.link.discard_input().map_err(io_err)?;
         self.rx.clear();
-        self.link.write_all(&self.tx).map_err(Self::io_err)?;
-        self.link.flush().map_err(Self::io_err)
+        self.link.write_all(&self.tx).map_err(io_err)?;
+        self.link.flush().map_err(io_err)
     }
 
     /// Receives the next status packet from `id` (0xFE for a Fast Sync Read), params (error
@@ -186,7 +215,13 @@ impl<L: Link> Protocol2<L> {
         }
     }
 
-    fn fail(f: RxFail, id: u8, what: &str) -> DeviceError {
+    /// The error of a transaction `what` (of register `address`) that motor `id` left
+    /// unanswered, e.g. `motor 3: no reply to read of Present Position (132)`.
+    fn fail(f: RxFail, id: u8, what: &str, address: Option<u16>) -> DeviceError {
+        let what = match address {
+            Some(a) => format!("{what} of {}", describe_register(a)),
+            None => what.to_owned(),
+        };
         match f {
             RxFail::Timeout => err(
                 DeviceErrorKind::Timeout,
@@ -196,37 +231,59 @@ impl<L: Link> Protocol2<L> {
                 DeviceErrorKind::Corrupt,
                 format!("motor {id}: corrupt reply to {what}: {why}"),
             ),
-            RxFail::Io(e) => Self::io_err(e),
+            RxFail::Io(e) => io_err(e),
+        }
+    }
+
+    /// Runs `attempt`, and again up to `self.retries` more times while it goes unanswered
+    /// (timeout, corrupt reply; never after a final error). `what` names the transaction in
+    /// the error once the retries are spent.
+    fn retrying<T>(
+        &mut self,
+        what: &str,
+        mut attempt: impl FnMut(&mut Self) -> Result<T, Attempt>,
+    ) -> Result<T, DeviceError> {
+        let mut retried = 0;
+        loop {
+            match attempt(self) {
+                Ok(value) => return Ok(value),
+                Err(Attempt::Final(e)) => return Err(e),
+                Err(Attempt::Unanswered { fail, id, address }) if retried >= self.retries => {
+                    return Err(Self::fail(fail, id, what, address));
+                }
+                Err(Attempt::Unanswered { .. }) => retried += 1,
+            }
         }
     }
 
     /// Sends `self.params` as `instruction` to `id` and receives its status into
-    /// `self.reply`, retrying on timeout or corruption.
-    fn transact(&mut self, id: u8, instruction: u8, what: &str) -> Result<(), DeviceError> {
+    /// `self.reply`, retrying on timeout or corruption. `what` (of register `address`) names
+    /// the transaction in errors.
+    fn transact(
+        &mut self,
+        id: u8,
+        instruction: u8,
+        what: &str,
+        address: Option<u16>,
+    ) -> Result<(), DeviceError> {
         self.tx.clear();
         pk::encode_packet(id, instruction, &self.params, &mut self.tx);
-        let mut attempt = 0;
-        loop {
-            self.send()?;
-            match self.receive(id, true) {
-                Ok(()) => {
-                    self.alerts.clear();
-                    if self.reply[0] & pk::ERR_ALERT != 0 {
-                        self.alerts.push(id);
-                    }
-                    return Ok(());
-                }
-                Err(RxFail::Io(e)) => return Err(Self::io_err(e)),
-                Err(f) if attempt >= self.retries => return Err(Self::fail(f, id, what)),
-                Err(_) => attempt += 1,
+        self.retrying(what, |bus| {
+            bus.send()?;
+            bus.receive(id, true)
+                .map_err(|f| Attempt::receive(f, id, address))?;
+            bus.alerts.clear();
+            if bus.reply[0] & pk::ERR_ALERT != 0 {
+                bus.alerts.push(id);
             }
-        }
+            Ok(())
+        })
     }
 
     /// Pings `id`: `Ok(None)` if nothing answers (absent, or another baud rate).
     pub fn ping(&mut self, id: u8) -> Result<Option<PingInfo>, DeviceError> {
         self.params.clear();
-        match self.transact(id, pk::INST_PING, "ping") {
+        match self.transact(id, pk::INST_PING, "ping", None) {
             Ok(()) => {}
             Err(e) if e.kind == DeviceErrorKind::Timeout => return Ok(None),
             Err(e) => return Err(e),
@@ -269,8 +326,7 @@ impl<L: Link> Protocol2<L> {
         self.params.clear();
         self.params.extend_from_slice(&address.to_le_bytes());
         self.params.extend_from_slice(&len.to_le_bytes());
-        let what = format!("read of {}", describe_register(address));
-        self.transact(id, pk::INST_READ, &what)?;
+        self.transact(id, pk::INST_READ, "read", Some(address))?;
         self.check_data(id, address, len)?;
         out.clear();
         out.extend_from_slice(&self.reply[1..]);
@@ -301,8 +357,7 @@ impl<L: Link> Protocol2<L> {
         self.params.clear();
         self.params.extend_from_slice(&address.to_le_bytes());
         self.params.extend_from_slice(data);
-        let what = format!("write of {}", describe_register(address));
-        self.transact(id, pk::INST_WRITE, &what)?;
+        self.transact(id, pk::INST_WRITE, "write", Some(address))?;
         let e = self.reply[0];
         if e & 0x7F != 0 {
             return Err(status_fail(id, Some(address), e));
@@ -313,7 +368,7 @@ impl<L: Link> Protocol2<L> {
     /// Reboots motor `id` (RAM back to power-on values, torque off, hardware error cleared).
     pub fn reboot(&mut self, id: u8) -> Result<(), DeviceError> {
         self.params.clear();
-        self.transact(id, pk::INST_REBOOT, "reboot")?;
+        self.transact(id, pk::INST_REBOOT, "reboot", None)?;
         let e = self.reply[0];
         if e & 0x7F != 0 {
             return Err(status_fail(id, None, e));
@@ -414,34 +469,22 @@ impl<L: Link> Protocol2<L> {
         out: &mut [Vec<u8>],
         what: &str,
     ) -> Result<(), DeviceError> {
-        let mut attempt = 0;
-        'retry: loop {
-            self.send()?;
-            self.alerts.clear();
+        self.retrying(what, |bus| {
+            bus.send()?;
+            bus.alerts.clear();
             for (k, buf) in out.iter_mut().enumerate().take(count) {
                 let (id, address, len) = target(k);
-                match self.receive(id, true) {
-                    Ok(()) => {
-                        if self.reply[0] & pk::ERR_ALERT != 0 {
-                            self.alerts.push(id);
-                        }
-                        self.check_data(id, address, len)?;
-                        buf.clear();
-                        buf.extend_from_slice(&self.reply[1..]);
-                    }
-                    Err(RxFail::Io(e)) => return Err(Self::io_err(e)),
-                    Err(f) if attempt >= self.retries => {
-                        let what = format!("{what} of {}", describe_register(address));
-                        return Err(Self::fail(f, id, &what));
-                    }
-                    Err(_) => {
-                        attempt += 1;
-                        continue 'retry;
-                    }
+                bus.receive(id, true)
+                    .map_err(|f| Attempt::receive(f, id, Some(address)))?;
+                if bus.reply[0] & pk::ERR_ALERT != 0 {
+                    bus.alerts.push(id);
                 }
+                bus.check_data(id, address, len)?;
+                buf.clear();
+                buf.extend_from_slice(&bus.reply[1..]);
             }
-            return Ok(());
-        }
+            Ok(())
+        })
     }
 
     /// The request of a (Fast) Sync Read of `len` bytes at `address` from `ids`, into `tx`.
@@ -488,18 +531,15 @@ impl<L: Link> Protocol2<L> {
         out: &mut [Vec<u8>],
     ) -> Result<(), DeviceError> {
         self.prepare_sync_read(pk::INST_FAST_SYNC_READ, address, len, ids, out)?;
-        let what = format!("fast sync read of {}", describe_register(address));
+        // The combined reply comes from id 0xFE: a silent bus is reported as the first motor's.
         let first = ids.first().copied().unwrap_or(pk::BROADCAST_ID);
-        let mut attempt = 0;
-        loop {
-            self.send()?;
-            match self.receive(pk::BROADCAST_ID, false) {
-                Ok(()) => break,
-                Err(RxFail::Io(e)) => return Err(Self::io_err(e)),
-                Err(f) if attempt >= self.retries => return Err(Self::fail(f, first, &what)),
-                Err(_) => attempt += 1,
-            }
-        }
+        self.retrying("fast sync read", |bus| {
+            bus.send()?;
+            bus.receive(pk::BROADCAST_ID, false)
+                .map_err(|f| Attempt::receive(f, first, Some(address)))
+        })?;
+        // Built only on an error: the reply's description names the register.
+        let what = || format!("fast sync read of {}", describe_register(address));
         // self.reply = [err1, id1, data1.., crc1(2), err2, id2, data2.., crc2(2), ..., errN,
         // idN, dataN..]: blocks of len + 4 bytes, the last without its CRC.
         self.alerts.clear();
@@ -509,13 +549,13 @@ impl<L: Link> Protocol2<L> {
             let Some(b) = self.reply.get(at..at + usize::from(len) + 2) else {
                 return Err(err(
                     DeviceErrorKind::Timeout,
-                    format!("motor {id}: missing from the {what} reply"),
+                    format!("motor {id}: missing from the {} reply", what()),
                 ));
             };
             if b[1] != id {
                 return Err(err(
                     DeviceErrorKind::Corrupt,
-                    format!("motor {id}: {what} reply block holds id {}", b[1]),
+                    format!("motor {id}: {} reply block holds id {}", what(), b[1]),
                 ));
             }
             if b[0] & pk::ERR_ALERT != 0 {
@@ -702,96 +742,9 @@ impl<L: Link> XdTendonMotors<L> {
         }
         let mut notes = Vec::new();
         for &id in ids {
-            let p = bus.ping(id)?.ok_or_else(|| {
-                err(
-                    DeviceErrorKind::Identity,
-                    format!("motor {id}: no reply to ping (absent, other id or baud rate)"),
-                )
-            })?;
-            if p.model_number != ct::MODEL_NUMBER_XD430_T350 {
-                return Err(err(
-                    DeviceErrorKind::Identity,
-                    format!(
-                        "motor {id}: model number {}, expected {} (XD430-T350-R)",
-                        p.model_number,
-                        ct::MODEL_NUMBER_XD430_T350
-                    ),
-                ));
-            }
-            // Status Return Level 2 (answer every instruction): below it writes are never
-            // confirmed. Set blind, since a motor at level 0 or 1 does not answer the write.
-            let level = bus.read(id, ct::STATUS_RETURN_LEVEL, 1).map(|b| b[0]);
-            if level.as_ref().map_or(true, |&l| l != 2) {
-                let _ = bus.write(id, ct::STATUS_RETURN_LEVEL, &[2]);
-                match bus.read(id, ct::STATUS_RETURN_LEVEL, 1).map(|b| b[0]) {
-                    Ok(2) => notes.push(format!(
-                        "motor {id}: Status Return Level was {}, set to 2",
-                        level.map_or("unknown".to_owned(), |l| l.to_string())
-                    )),
-                    _ => {
-                        return Err(err(
-                            DeviceErrorKind::Device,
-                            format!(
-                                "motor {id}, Status Return Level (68): cannot set it to 2 (answer all)"
-                            ),
-                        ));
-                    }
-                }
-            }
-            bus.write(id, ct::TORQUE_ENABLE, &[0])?;
-            let mode = bus.read(id, ct::OPERATING_MODE, 1)?[0];
-            if mode != 0 {
-                bus.write(id, ct::OPERATING_MODE, &[0])?;
-                notes.push(format!(
-                    "motor {id}: Operating Mode was {mode}, set to 0 (current control)"
-                ));
-            }
-            let limit = bus.read(id, ct::CURRENT_LIMIT, 2)?;
-            let limit = u16::from_le_bytes([limit[0], limit[1]]);
-            let want = config.current_limit_units;
-            if limit != want {
-                // The motors' own limit is the second barrier behind the host's limiter.
-                bus.write(id, ct::CURRENT_LIMIT, &want.to_le_bytes())?;
-                notes.push(format!(
-                    "motor {id}: Current Limit was {limit} units, set to {want} ({:.3} A)",
-                    f64::from(want) * ct::CURRENT_UNIT_A
-                ));
-            }
-            let delay = u32::from(bus.read(id, ct::RETURN_DELAY_TIME, 1)?[0]) * 2;
-            let want = config.return_delay_us;
-            if delay != want {
-                let units = (want / 2) as u8;
-                notes.push(match bus.write(id, ct::RETURN_DELAY_TIME, &[units]) {
-                    Ok(()) => {
-                        format!("motor {id}: Return Delay Time was {delay} µs, set to {want} µs")
-                    }
-                    Err(e) => {
-                        format!("motor {id}: could not set Return Delay Time to {want} µs: {e}")
-                    }
-                });
-            }
-            let wd = bus.read(id, ct::BUS_WATCHDOG, 1)?[0] as i8;
-            let want = (config.watchdog_ms / 20) as u8;
-            if wd < 0 {
-                notes.push(format!(
-                    "motor {id}: Bus Watchdog error from an earlier run cleared"
-                ));
-            }
-            let result = bus
-                .write(id, ct::BUS_WATCHDOG, &[0])
-                .and_then(|()| bus.write(id, ct::BUS_WATCHDOG, &[want]));
-            match result {
-                Ok(()) if i16::from(wd) != i16::from(want) => notes.push(format!(
-                    "motor {id}: Bus Watchdog was {} ms, set to {} ms",
-                    i32::from(wd.max(0)) * 20,
-                    config.watchdog_ms
-                )),
-                Ok(()) => {}
-                Err(e) => notes.push(format!(
-                    "motor {id}: could not set Bus Watchdog to {} ms: {e}",
-                    config.watchdog_ms
-                )),
-            }
+            check_identity(&mut bus, id)?;
+            answer_every_instruction(&mut bus, id, &mut notes)?;
+            apply_settings(&mut bus, id, &config, &mut notes)?;
         }
         let n = ids.len();
         Ok((
@@ -828,6 +781,121 @@ impl<L: Link> XdTendonMotors<L> {
         }
         Ok(())
     }
+}
+
+/// Fails unless motor `id` answers a ping as an XD430-T350-R.
+fn check_identity<L: Link>(bus: &mut Protocol2<L>, id: u8) -> Result<(), DeviceError> {
+    let p = bus.ping(id)?.ok_or_else(|| {
+        err(
+            DeviceErrorKind::Identity,
+            format!("motor {id}: no reply to ping (absent, other id or baud rate)"),
+        )
+    })?;
+    if p.model_number != ct::MODEL_NUMBER_XD430_T350 {
+        return Err(err(
+            DeviceErrorKind::Identity,
+            format!(
+                "motor {id}: model number {}, expected {} (XD430-T350-R)",
+                p.model_number,
+                ct::MODEL_NUMBER_XD430_T350
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Sets Status Return Level 2 on motor `id` if it is not, noting the change.
+fn answer_every_instruction<L: Link>(
+    bus: &mut Protocol2<L>,
+    id: u8,
+    notes: &mut Vec<String>,
+) -> Result<(), DeviceError> {
+    // Status Return Level 2 (answer every instruction): below it writes are never
+    // confirmed. Set blind, since a motor at level 0 or 1 does not answer the write.
+    let level = bus.read(id, ct::STATUS_RETURN_LEVEL, 1).map(|b| b[0]);
+    if level.as_ref().map_or(true, |&l| l != 2) {
+        let _ = bus.write(id, ct::STATUS_RETURN_LEVEL, &[2]);
+        match bus.read(id, ct::STATUS_RETURN_LEVEL, 1).map(|b| b[0]) {
+            Ok(2) => notes.push(format!(
+                "motor {id}: Status Return Level was {}, set to 2",
+                level.map_or("unknown".to_owned(), |l| l.to_string())
+            )),
+            _ => {
+                return Err(err(
+                    DeviceErrorKind::Device,
+                    format!(
+                        "motor {id}, Status Return Level (68): cannot set it to 2 (answer all)"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Torque off, then current control, Current Limit, Return Delay Time and Bus Watchdog as
+/// `config` says on motor `id`, noting each change (or why one could not be made).
+fn apply_settings<L: Link>(
+    bus: &mut Protocol2<L>,
+    id: u8,
+    config: &XdConfig,
+    notes: &mut Vec<String>,
+) -> Result<(), DeviceError> {
+    bus.write(id, ct::TORQUE_ENABLE, &[0])?;
+    let mode = bus.read(id, ct::OPERATING_MODE, 1)?[0];
+    if mode != 0 {
+        bus.write(id, ct::OPERATING_MODE, &[0])?;
+        notes.push(format!(
+            "motor {id}: Operating Mode was {mode}, set to 0 (current control)"
+        ));
+    }
+    let limit = bus.read(id, ct::CURRENT_LIMIT, 2)?;
+    let limit = u16::from_le_bytes([limit[0], limit[1]]);
+    let want = config.current_limit_units;
+    if limit != want {
+        // The motors' own limit is the second barrier behind the host's limiter.
+        bus.write(id, ct::CURRENT_LIMIT, &want.to_le_bytes())?;
+        notes.push(format!(
+            "motor {id}: Current Limit was {limit} units, set to {want} ({:.3} A)",
+            f64::from(want) * ct::CURRENT_UNIT_A
+        ));
+    }
+    let delay = u32::from(bus.read(id, ct::RETURN_DELAY_TIME, 1)?[0]) * 2;
+    let want = config.return_delay_us;
+    if delay != want {
+        let units = (want / 2) as u8;
+        notes.push(match bus.write(id, ct::RETURN_DELAY_TIME, &[units]) {
+            Ok(()) => {
+                format!("motor {id}: Return Delay Time was {delay} µs, set to {want} µs")
+            }
+            Err(e) => {
+                format!("motor {id}: could not set Return Delay Time to {want} µs: {e}")
+            }
+        });
+    }
+    let wd = bus.read(id, ct::BUS_WATCHDOG, 1)?[0] as i8;
+    let want = (config.watchdog_ms / 20) as u8;
+    if wd < 0 {
+        notes.push(format!(
+            "motor {id}: Bus Watchdog error from an earlier run cleared"
+        ));
+    }
+    let result = bus
+        .write(id, ct::BUS_WATCHDOG, &[0])
+        .and_then(|()| bus.write(id, ct::BUS_WATCHDOG, &[want]));
+    match result {
+        Ok(()) if i16::from(wd) != i16::from(want) => notes.push(format!(
+            "motor {id}: Bus Watchdog was {} ms, set to {} ms",
+            i32::from(wd.max(0)) * 20,
+            config.watchdog_ms
+        )),
+        Ok(()) => {}
+        Err(e) => notes.push(format!(
+            "motor {id}: could not set Bus Watchdog to {} ms: {e}",
+            config.watchdog_ms
+        )),
+    }
+    Ok(())
 }
 
 impl<L: Link> TendonMotorBus for XdTendonMotors<L> {

@@ -340,6 +340,64 @@ fn retries_recover_from_one_dropped_reply() {
     assert_eq!(p.read(1, ct::ID, 1).expect("answers"), vec![1]);
 }
 
+/// Every transaction that expects replies is repeated `retries` times after a silent or
+/// corrupt reply, then fails naming the motor, the transaction and the register.
+#[test]
+fn every_transaction_retries_alike_and_names_what_failed() {
+    type Transaction = fn(&mut Protocol2<Link>) -> Result<(), crate::DeviceError>;
+    let state = ct::describe_register(ct::PRESENT_CURRENT);
+    let transactions: [(Transaction, String); 5] = [
+        (
+            |p| p.read(2, ct::ID, 1).map(drop),
+            format!("motor 2: {{}} read of {}", ct::describe_register(ct::ID)),
+        ),
+        (
+            |p| p.write(2, ct::LED, &[1]),
+            format!("motor 2: {{}} write of {}", ct::describe_register(ct::LED)),
+        ),
+        (|p| p.reboot(2), "motor 2: {} reboot".to_owned()),
+        (
+            |p| p.sync_read(ct::PRESENT_CURRENT, 10, &[2], &mut [vec![]]),
+            format!("motor 2: {{}} sync read of {state}"),
+        ),
+        (
+            |p| p.fast_sync_read(ct::PRESENT_CURRENT, 10, &[2], &mut [vec![]]),
+            format!("motor 2: {{}} fast sync read of {state}"),
+        ),
+    ];
+    for (transact, expected) in &transactions {
+        for (kind, words, error) in [
+            (
+                FaultKind::DropReply,
+                "no reply to",
+                DeviceErrorKind::Timeout,
+            ),
+            (
+                FaultKind::CorruptCrc,
+                "corrupt reply to",
+                DeviceErrorKind::Corrupt,
+            ),
+        ] {
+            let mut p = protocol(&[1, 2]);
+            let faults = |count| {
+                Some(FaultPlan {
+                    kind,
+                    after: Duration::ZERO,
+                    count: Some(count),
+                })
+            };
+            p.link_mut().device_mut().set_fault(faults(2));
+            transact(&mut p).expect("the third attempt (second retry) answers");
+            p.link_mut().device_mut().set_fault(faults(3));
+            let e = transact(&mut p).expect_err("three attempts unanswered");
+            assert_eq!(e.kind, error, "{e}");
+            let expected = expected.replace("{}", words);
+            assert!(e.message.starts_with(&expected), "{e} is not {expected}");
+            transact(&mut p).expect("the faults are used up");
+        }
+    }
+}
+
 #[test]
 fn status_errors_are_not_retried() {
     let mut p = protocol(&[1]);
