@@ -199,30 +199,64 @@ pub fn decode_request(buf: &[u8]) -> RequestDecoded {
 /// `BB 00` (a data reply of no bytes, which no valid read asks for) is invalid and drops
 /// one byte; so does any first byte other than `BB` or `EE`.
 pub fn decode_response(buf: &[u8]) -> ResponseDecoded {
+    match decode_response_in_place(buf) {
+        ResponseInPlace::Data { data, consumed } => ResponseDecoded::Data {
+            data: buf[data].to_vec(),
+            consumed,
+        },
+        ResponseInPlace::Status { status, consumed } => {
+            ResponseDecoded::Status { status, consumed }
+        }
+        ResponseInPlace::NeedMore => ResponseDecoded::NeedMore,
+        ResponseInPlace::Invalid { consumed } => ResponseDecoded::Invalid { consumed },
+    }
+}
+
+/// [`ResponseDecoded`] without copying the data: `data` is where it lies in the buffer (the
+/// host driver reads it there, allocating nothing per reply).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum ResponseInPlace {
+    Data {
+        data: std::ops::Range<usize>,
+        consumed: usize,
+    },
+    Status {
+        status: u8,
+        consumed: usize,
+    },
+    NeedMore,
+    Invalid {
+        consumed: usize,
+    },
+}
+
+/// The decoder proper of [`decode_response`].
+pub(crate) fn decode_response_in_place(buf: &[u8]) -> ResponseInPlace {
     match buf.first() {
-        None => ResponseDecoded::NeedMore,
+        None => ResponseInPlace::NeedMore,
         Some(&DATA_HEADER) => match buf.get(1) {
-            None => ResponseDecoded::NeedMore,
-            Some(0) => ResponseDecoded::Invalid { consumed: 1 },
+            None => ResponseInPlace::NeedMore,
+            Some(0) => ResponseInPlace::Invalid { consumed: 1 },
             Some(&len) => {
                 let end = 2 + len as usize;
-                match buf.get(2..end) {
-                    Some(data) => ResponseDecoded::Data {
-                        data: data.to_vec(),
+                if buf.len() >= end {
+                    ResponseInPlace::Data {
+                        data: 2..end,
                         consumed: end,
-                    },
-                    None => ResponseDecoded::NeedMore,
+                    }
+                } else {
+                    ResponseInPlace::NeedMore
                 }
             }
         },
         Some(&STATUS_HEADER) => match buf.get(1) {
-            None => ResponseDecoded::NeedMore,
-            Some(&status) => ResponseDecoded::Status {
+            None => ResponseInPlace::NeedMore,
+            Some(&status) => ResponseInPlace::Status {
                 status,
                 consumed: 2,
             },
         },
-        Some(_) => ResponseDecoded::Invalid { consumed: 1 },
+        Some(_) => ResponseInPlace::Invalid { consumed: 1 },
     }
 }
 

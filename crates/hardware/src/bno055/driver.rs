@@ -1,10 +1,11 @@
 //! The host driver: register reads and writes with bounded retries, the start-up sequence
 //! (reset, identity check, NDOF fusion mode) and the orientation read.
 
-use super::codec::{self, ResponseDecoded, status};
+use super::codec::{self, ResponseInPlace, status};
 use super::registers::{self as reg, mode, register_name};
 use crate::{DeviceError, DeviceErrorKind, Link, OrientationSensor};
 use std::io;
+use std::ops::Range;
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
@@ -53,7 +54,8 @@ impl CalibrationStatus {
 
 /// What one request got back.
 enum Reply {
-    Data(Vec<u8>),
+    /// A read reply: where its data lies in the driver's receive buffer.
+    Data(Range<usize>),
     Status(u8),
     /// Bytes that are no reply (first byte given).
     Invalid(u8),
@@ -245,7 +247,8 @@ impl<L: Link> Bno055<L> {
 
     /// Reads `len` (1..=128) registers from `register` (page 0 unless PAGE_ID was changed).
     pub fn read_registers(&mut self, register: u8, len: u8) -> Result<Vec<u8>, DeviceError> {
-        self.read_with(register, len, ATTEMPTS)
+        let data = self.read_with(register, len, ATTEMPTS)?;
+        Ok(self.rx[data].to_vec())
     }
 
     /// Writes `data` (1..=128 bytes) to registers from `register`.
@@ -266,7 +269,13 @@ impl<L: Link> Bno055<L> {
         Ok(())
     }
 
-    fn read_with(&mut self, register: u8, len: u8, attempts: u32) -> Result<Vec<u8>, DeviceError> {
+    /// Reads `len` registers from `register`; the data is left in `self.rx` at the range returned.
+    fn read_with(
+        &mut self,
+        register: u8,
+        len: u8,
+        attempts: u32,
+    ) -> Result<Range<usize>, DeviceError> {
         Self::check_range(register, len as usize)?;
         self.tx.clear();
         codec::encode_read(register, len, &mut self.tx);
@@ -380,6 +389,7 @@ impl<L: Link> Bno055<L> {
         codec::encode_read(reg::SYS_STATUS, 2, &mut self.tx);
         let why = match self.exchange() {
             Ok(Reply::Data(d)) if d.len() == 2 => {
+                let d = &self.rx[d];
                 format!(" (SYS_STATUS {}, SYS_ERR {})", d[0], d[1])
             }
             _ => String::new(),
@@ -397,13 +407,13 @@ impl<L: Link> Bno055<L> {
         let deadline = Instant::now() + self.timeout;
         let mut chunk = [0u8; 64];
         loop {
-            match codec::decode_response(&self.rx) {
-                ResponseDecoded::Data { data, .. } => return Ok(Reply::Data(data)),
-                ResponseDecoded::Status { status, .. } => return Ok(Reply::Status(status)),
-                ResponseDecoded::Invalid { .. } => {
+            match codec::decode_response_in_place(&self.rx) {
+                ResponseInPlace::Data { data, .. } => return Ok(Reply::Data(data)),
+                ResponseInPlace::Status { status, .. } => return Ok(Reply::Status(status)),
+                ResponseInPlace::Invalid { .. } => {
                     return Ok(Reply::Invalid(self.rx.first().copied().unwrap_or(0)));
                 }
-                ResponseDecoded::NeedMore => {}
+                ResponseInPlace::NeedMore => {}
             }
             let gave_up = || {
                 if self.rx.is_empty() {
@@ -438,7 +448,9 @@ impl<L: Link> OrientationSensor for Bno055<L> {
     /// QUA_DATA (one 8-byte read), 2^14 LSB per unit. Fails with a device error when the
     /// norm is more than 0.05 from 1 (all zeros: fusion not running, e.g. in CONFIG mode).
     fn quaternion(&mut self) -> Result<[f64; 4], DeviceError> {
-        let d = self.read_registers(reg::QUA_DATA, 8)?;
+        // Read in place: the control cycle calls this every period.
+        let data = self.read_with(reg::QUA_DATA, 8, ATTEMPTS)?;
+        let d = &self.rx[data];
         let q = [0, 1, 2, 3].map(|i| i16::from_le_bytes([d[2 * i], d[2 * i + 1]]) as f64 / 16384.0);
         let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
         if (norm - 1.0).abs() > NORM_TOLERANCE {

@@ -48,6 +48,8 @@ pub struct EmulatedBno055 {
     page1: [u8; 128],
     chip_id: u8,
     pending: Vec<u8>,
+    /// Reused for every reply (answering allocates nothing once it has grown).
+    reply: Vec<u8>,
     last_input: Duration,
     silent_until: Option<Duration>,
     ack_reset: bool,
@@ -78,6 +80,7 @@ impl EmulatedBno055 {
             page1: reg::page1_defaults(),
             chip_id: reg::BNO055_CHIP_ID,
             pending: Vec::new(),
+            reply: Vec::new(),
             last_input: Duration::ZERO,
             silent_until: None,
             ack_reset: false,
@@ -353,8 +356,15 @@ impl EmulatedBno055 {
         false
     }
 
-    /// Handles one request; returns whether the chip reset (the rest of the input is lost).
-    fn handle(&mut self, request: Request, now: Duration, out: &mut Vec<u8>) -> bool {
+    /// Handles one request, building its reply in `reply` (empty) before it goes to `out`;
+    /// returns whether the chip reset (the rest of the input is lost).
+    fn handle(
+        &mut self,
+        request: Request,
+        now: Duration,
+        reply: &mut Vec<u8>,
+        out: &mut Vec<u8>,
+    ) -> bool {
         self.requests += 1;
         if self.overruns > 0 {
             self.overruns -= 1;
@@ -367,7 +377,6 @@ impl EmulatedBno055 {
             return false;
         }
         let hardware_error = fault == Some(FaultKind::HardwareError);
-        let mut reply = Vec::new();
         let reset = match request {
             Request::Read { register, len } => {
                 let status_read =
@@ -377,17 +386,17 @@ impl EmulatedBno055 {
                     codec::encode_status_reply(status::READ_FAIL, out);
                     return false;
                 }
-                self.read(register, len, hardware_error, &mut reply);
+                self.read(register, len, hardware_error, reply);
                 false
             }
-            Request::Write { register, data } => self.write(register, &data, now, &mut reply),
+            Request::Write { register, data } => self.write(register, &data, now, reply),
         };
         self.send(reply, fault, out);
         reset
     }
 
     /// Sends `reply`, mangled by a reply fault if one is active.
-    fn send(&mut self, mut reply: Vec<u8>, fault: Option<FaultKind>, out: &mut Vec<u8>) {
+    fn send(&mut self, reply: &mut Vec<u8>, fault: Option<FaultKind>, out: &mut Vec<u8>) {
         if reply.is_empty() {
             return;
         }
@@ -421,7 +430,7 @@ impl EmulatedBno055 {
             }
             _ => {}
         }
-        out.extend_from_slice(&reply);
+        out.extend_from_slice(reply);
     }
 }
 
@@ -449,7 +458,11 @@ impl Responder for EmulatedBno055 {
                 }
                 RequestDecoded::Request { request, consumed } => {
                     self.pending.drain(..consumed.min(self.pending.len()));
-                    if self.handle(request, now, out) {
+                    let mut reply = std::mem::take(&mut self.reply);
+                    reply.clear();
+                    let reset = self.handle(request, now, &mut reply, out);
+                    self.reply = reply;
+                    if reset {
                         // Bytes after a reset are lost with the chip's receive buffer.
                         self.pending.clear();
                         break;

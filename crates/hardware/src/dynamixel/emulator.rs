@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use super::control_table::{self as ct, Access, Area, TABLE_SIZE};
 use super::crc::update_crc;
-use super::packet::{self as pk, Decoded, Packet, PacketError};
+use super::packet::{self as pk, Packet, PacketError, Raw, decode_into};
 use crate::{FaultKind, FaultPlan, Responder};
 
 /// Firmware version the emulated motors report.
@@ -264,6 +264,11 @@ impl XdMotor {
     }
 }
 
+/// The little-endian `u16` at `params[k..k + 2]`, if there is one.
+fn u16_at(params: &[u8], k: usize) -> Option<u16> {
+    Some(u16::from_le_bytes([*params.get(k)?, *params.get(k + 1)?]))
+}
+
 /// Which replies a Status Return Level allows.
 fn may_reply(level: u8, instruction: u8) -> bool {
     match instruction {
@@ -287,6 +292,10 @@ pub struct EmulatedBus {
     fault_used: u32,
     rng: u64,
     reply: Vec<u8>,
+    /// Reused for each decoded packet's params and a sync read's motors: answering
+    /// allocates nothing once these have grown.
+    params: Vec<u8>,
+    listed: Vec<usize>,
 }
 
 impl EmulatedBus {
@@ -303,6 +312,8 @@ impl EmulatedBus {
             fault_used: 0,
             rng: 0x9E37_79B9_7F4A_7C15,
             reply: Vec::new(),
+            params: Vec::new(),
+            listed: Vec::new(),
         }
     }
 
@@ -371,56 +382,19 @@ impl EmulatedBus {
         if !broadcast && target.is_none() {
             return;
         }
-        let u16_at = |k: usize| -> Option<u16> {
-            Some(u16::from_le_bytes([
-                *p.params.get(k)?,
-                *p.params.get(k + 1)?,
-            ]))
-        };
         match p.instruction {
-            pk::INST_PING => {
-                let order: Vec<usize> = match target {
-                    Some(i) => vec![i],
-                    None => (0..self.motors.len()).collect(),
-                };
-                for i in order {
-                    let m = &self.motors[i];
-                    let mut info = [0u8; 3];
-                    info[..2].copy_from_slice(&m.table[0..2]);
-                    info[2] = m.table[usize::from(ct::FIRMWARE_VERSION)];
-                    self.status(i, pk::INST_PING, 0, &info);
-                }
-            }
+            pk::INST_PING => self.ping(target),
             pk::INST_READ => {
                 // Broadcast Read: no status (e-manual note on the broadcast id).
                 let Some(i) = target else { return };
-                match (u16_at(0), u16_at(2), p.params.len()) {
+                match (u16_at(&p.params, 0), u16_at(&p.params, 2), p.params.len()) {
                     (Some(address), Some(len), 4) => {
                         self.read_reply(i, pk::INST_READ, address, len);
                     }
                     _ => self.status(i, pk::INST_READ, pk::ERR_DATA_LENGTH, &[]),
                 }
             }
-            pk::INST_WRITE => {
-                let Some(address) = u16_at(0) else {
-                    if let Some(i) = target {
-                        self.status(i, pk::INST_WRITE, pk::ERR_DATA_LENGTH, &[]);
-                    }
-                    return;
-                };
-                let data = &p.params[2..];
-                match target {
-                    Some(i) => {
-                        let e = self.motors[i].write(address, data).err().unwrap_or(0);
-                        self.status(i, pk::INST_WRITE, e, &[]);
-                    }
-                    None => {
-                        for m in &mut self.motors {
-                            let _ = m.write(address, data);
-                        }
-                    }
-                }
-            }
+            pk::INST_WRITE => self.write_request(&p.params, target),
             pk::INST_REBOOT => match target {
                 Some(i) => {
                     // The status goes out before the motor restarts.
@@ -434,36 +408,8 @@ impl EmulatedBus {
                     }
                 }
             },
-            pk::INST_SYNC_READ | pk::INST_FAST_SYNC_READ if broadcast => {
-                let (Some(address), Some(len)) = (u16_at(0), u16_at(2)) else {
-                    return;
-                };
-                let listed: Vec<usize> = p.params[4..]
-                    .iter()
-                    .filter_map(|&id| self.index(id))
-                    .collect();
-                if p.instruction == pk::INST_SYNC_READ {
-                    for i in listed {
-                        self.read_reply(i, pk::INST_SYNC_READ, address, len);
-                    }
-                } else {
-                    self.fast_sync_read(&listed, address, len);
-                }
-            }
-            pk::INST_SYNC_WRITE if broadcast => {
-                let (Some(address), Some(len)) = (u16_at(0), u16_at(2)) else {
-                    return;
-                };
-                let len = usize::from(len);
-                if len == 0 {
-                    return;
-                }
-                for chunk in p.params[4..].chunks_exact(1 + len) {
-                    if let Some(i) = self.index(chunk[0]) {
-                        let _ = self.motors[i].write(address, &chunk[1..]);
-                    }
-                }
-            }
+            pk::INST_SYNC_READ | pk::INST_FAST_SYNC_READ if broadcast => self.sync_read(p),
+            pk::INST_SYNC_WRITE if broadcast => self.sync_write(&p.params),
             pk::INST_BULK_READ if broadcast => {
                 for chunk in p.params.chunks_exact(5) {
                     let address = u16::from_le_bytes([chunk[1], chunk[2]]);
@@ -473,25 +419,100 @@ impl EmulatedBus {
                     }
                 }
             }
-            pk::INST_BULK_WRITE if broadcast => {
-                let mut rest = &p.params[..];
-                while rest.len() >= 5 {
-                    let address = u16::from_le_bytes([rest[1], rest[2]]);
-                    let len = usize::from(u16::from_le_bytes([rest[3], rest[4]]));
-                    let Some(data) = rest.get(5..5 + len) else {
-                        break;
-                    };
-                    if let Some(i) = self.index(rest[0]) {
-                        let _ = self.motors[i].write(address, data);
-                    }
-                    rest = &rest[5 + len..];
-                }
-            }
+            pk::INST_BULK_WRITE if broadcast => self.bulk_write(&p.params),
             _ => {
                 if let Some(i) = target {
                     self.status(i, p.instruction, pk::ERR_INSTRUCTION, &[]);
                 }
             }
+        }
+    }
+
+    /// Ping of motor `target`, or of every motor in id order (broadcast).
+    fn ping(&mut self, target: Option<usize>) {
+        let order = match target {
+            Some(i) => i..i + 1,
+            None => 0..self.motors.len(),
+        };
+        for i in order {
+            let m = &self.motors[i];
+            let mut info = [0u8; 3];
+            info[..2].copy_from_slice(&m.table[0..2]);
+            info[2] = m.table[usize::from(ct::FIRMWARE_VERSION)];
+            self.status(i, pk::INST_PING, 0, &info);
+        }
+    }
+
+    /// Write of `params` (address, data) to motor `target` (confirmed), or to every motor
+    /// (broadcast, unconfirmed).
+    fn write_request(&mut self, params: &[u8], target: Option<usize>) {
+        let Some(address) = u16_at(params, 0) else {
+            if let Some(i) = target {
+                self.status(i, pk::INST_WRITE, pk::ERR_DATA_LENGTH, &[]);
+            }
+            return;
+        };
+        let data = &params[2..];
+        match target {
+            Some(i) => {
+                let e = self.motors[i].write(address, data).err().unwrap_or(0);
+                self.status(i, pk::INST_WRITE, e, &[]);
+            }
+            None => {
+                for m in &mut self.motors {
+                    let _ = m.write(address, data);
+                }
+            }
+        }
+    }
+
+    /// (Fast) Sync Read: the listed motors that are present answer, in the order listed.
+    fn sync_read(&mut self, p: &Packet) {
+        let (Some(address), Some(len)) = (u16_at(&p.params, 0), u16_at(&p.params, 2)) else {
+            return;
+        };
+        let mut listed = std::mem::take(&mut self.listed);
+        listed.clear();
+        listed.extend(p.params[4..].iter().filter_map(|&id| self.index(id)));
+        if p.instruction == pk::INST_SYNC_READ {
+            for &i in &listed {
+                self.read_reply(i, pk::INST_SYNC_READ, address, len);
+            }
+        } else {
+            self.fast_sync_read(&listed, address, len);
+        }
+        self.listed = listed;
+    }
+
+    /// Sync Write: `params` = address, length, then per motor its id and data; no reply.
+    fn sync_write(&mut self, params: &[u8]) {
+        let (Some(address), Some(len)) = (u16_at(params, 0), u16_at(params, 2)) else {
+            return;
+        };
+        let len = usize::from(len);
+        if len == 0 {
+            return;
+        }
+        for chunk in params[4..].chunks_exact(1 + len) {
+            if let Some(i) = self.index(chunk[0]) {
+                let _ = self.motors[i].write(address, &chunk[1..]);
+            }
+        }
+    }
+
+    /// Bulk Write: `params` = per motor its id, address, length and data; no reply.
+    fn bulk_write(&mut self, params: &[u8]) {
+        let mut rest = params;
+        while rest.len() >= 5 {
+            let address = u16::from_le_bytes([rest[1], rest[2]]);
+            let len = usize::from(u16::from_le_bytes([rest[3], rest[4]]));
+            let Some(data) = rest.get(5..5 + len) else {
+                break;
+            };
+            if let Some(i) = self.index(rest[0]) {
+                let _ = self.motors[i].write(address, data);
+            }
+            rest = &rest[5 + len..];
         }
     }
 
@@ -502,17 +523,13 @@ impl EmulatedBus {
     /// Motors that are absent or silent (Status Return Level 0) are left out, so the packet
     /// holds fewer blocks than ids asked for (emulator choice; real chains then time out).
     fn fast_sync_read(&mut self, listed: &[usize], address: u16, len: u16) {
-        let answering: Vec<usize> = listed
-            .iter()
-            .copied()
-            .filter(|&i| {
-                may_reply(
-                    self.motors[i].status_return_level(),
-                    pk::INST_FAST_SYNC_READ,
-                )
-            })
-            .collect();
-        let n = answering.len();
+        let answers = |i: usize| {
+            may_reply(
+                self.motors[i].status_return_level(),
+                pk::INST_FAST_SYNC_READ,
+            )
+        };
+        let n = listed.iter().filter(|&&i| answers(i)).count();
         let length = n * (usize::from(len) + 4) + 1;
         if n == 0 || length + 7 > usize::from(pk::MAX_LENGTH) {
             return;
@@ -522,8 +539,11 @@ impl EmulatedBus {
         self.reply.push(pk::BROADCAST_ID);
         self.reply.extend_from_slice(&(length as u16).to_le_bytes());
         self.reply.push(pk::INST_STATUS);
-        for &i in &answering {
+        for &i in listed {
             let m = &self.motors[i];
+            if !may_reply(m.status_return_level(), pk::INST_FAST_SYNC_READ) {
+                continue;
+            }
             match m.read(address, len) {
                 Ok(data) => {
                     self.reply.extend_from_slice(&[m.alert(), m.id()]);
@@ -596,17 +616,28 @@ impl Responder for EmulatedBus {
         self.tick(now);
         loop {
             self.reply.clear();
-            match pk::decode_packet(&self.input) {
-                Decoded::NeedMore => break,
-                Decoded::Packet { packet, consumed } => {
+            match decode_into(&self.input, true, &mut self.params) {
+                Raw::NeedMore => break,
+                Raw::Packet {
+                    id,
+                    instruction,
+                    consumed,
+                } => {
                     self.input.drain(..consumed);
-                    if packet.instruction == pk::INST_STATUS {
+                    if instruction == pk::INST_STATUS {
                         continue; // another device's reply on the bus
                     }
                     self.inject_hardware_error(now);
+                    let params = std::mem::take(&mut self.params);
+                    let packet = Packet {
+                        id,
+                        instruction,
+                        params,
+                    };
                     self.handle(&packet, now);
+                    self.params = packet.params;
                 }
-                Decoded::Invalid { error, consumed } => {
+                Raw::Invalid { error, consumed } => {
                     self.input.drain(..consumed);
                     // A damaged packet for a present motor: CRC error status (e-manual error
                     // 0x03). Broadcast or absent ids: silence, as nobody may answer.
