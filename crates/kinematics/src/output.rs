@@ -34,10 +34,27 @@ impl OutputMap {
     /// # Panics
     /// If `q` does not have `chain.dof()` entries, or a `Linear` map has another column count.
     pub fn evaluate<T: Real>(&self, chain: &Chain, q: &[T]) -> DVector<T> {
+        let mut y = DVector::from_element(self.dim(chain), T::from(0.0));
+        self.evaluate_into(chain, q, y.as_mut_slice());
+        y
+    }
+
+    /// `h(q)` into `y` (`dim(chain)` entries), allocating nothing (for real-time loops).
+    ///
+    /// # Panics
+    /// As [`OutputMap::evaluate`], and if `y` does not have `dim(chain)` entries.
+    pub fn evaluate_into<T: Real>(&self, chain: &Chain, q: &[T], y: &mut [T]) {
         chain.assert_coordinates("q", q.len());
+        assert_eq!(
+            y.len(),
+            self.dim(chain),
+            "{} output slots for an output of {}",
+            y.len(),
+            self.dim(chain)
+        );
         match self {
             OutputMap::Sum => {
-                let mut y = DVector::from_element(3, T::from(0.0));
+                y.fill(T::from(0.0));
                 for i in 0..chain.segments().len() {
                     let qi = &q[chain.coordinates(i)];
                     let last = qi.len() - 1;
@@ -47,9 +64,8 @@ impl OutputMap {
                     }
                     y[2] += qi[last];
                 }
-                y
             }
-            OutputMap::Identity => DVector::from_column_slice(q),
+            OutputMap::Identity => y.copy_from_slice(q),
             OutputMap::Linear(c) => {
                 assert_eq!(
                     c.ncols(),
@@ -58,13 +74,13 @@ impl OutputMap {
                     c.ncols(),
                     q.len()
                 );
-                DVector::from_fn(c.nrows(), |r, _| {
-                    (0..q.len()).fold(T::from(0.0), |acc, k| acc + q[k] * T::from(c[(r, k)]))
-                })
+                for (r, yr) in y.iter_mut().enumerate() {
+                    *yr = (0..q.len()).fold(T::from(0.0), |acc, k| acc + q[k] * T::from(c[(r, k)]));
+                }
             }
             OutputMap::TipPosition => {
                 let p = chain.tip_pose(q).position;
-                DVector::from_column_slice(p.as_slice())
+                y.copy_from_slice(p.as_slice());
             }
         }
     }

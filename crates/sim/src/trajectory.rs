@@ -88,9 +88,35 @@ impl Trajectory {
 
     /// `(y_d, ẏ_d, ÿ_d)` at time `t` (s).
     pub fn sample(&self, t: f64) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
+        let n = self.dim();
+        let (mut y, mut v, mut a) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(n));
+        self.sample_into(t, &mut y, &mut v, &mut a);
+        (y, v, a)
+    }
+
+    /// [`Trajectory::sample`] into `y`, `ydot`, `yddot` (`dim()` entries each), allocating
+    /// nothing (for real-time loops).
+    ///
+    /// # Panics
+    /// If a buffer does not have `dim()` entries.
+    pub fn sample_into(
+        &self,
+        t: f64,
+        y: &mut DVector<f64>,
+        ydot: &mut DVector<f64>,
+        yddot: &mut DVector<f64>,
+    ) {
+        let n = self.dim();
+        assert!(
+            y.len() == n && ydot.len() == n && yddot.len() == n,
+            "buffers of {}, {}, {} for a trajectory of {n} outputs",
+            y.len(),
+            ydot.len(),
+            yddot.len()
+        );
         match self {
             Trajectory::MinimumJerk { from, to, duration } => {
-                leg(from, to, t / duration, *duration)
+                leg(from, to, t / duration, *duration, (y, ydot, yddot));
             }
             Trajectory::Waypoints { points, duration } => {
                 let legs = points.len() - 1;
@@ -101,11 +127,13 @@ impl Trajectory {
                     &points[k + 1],
                     (t - k as f64 * leg_time) / leg_time,
                     leg_time,
-                )
+                    (y, ydot, yddot),
+                );
             }
             Trajectory::Constant { value, .. } => {
-                let z = DVector::zeros(value.len());
-                (value.clone(), z.clone(), z)
+                y.copy_from(value);
+                ydot.fill(0.0);
+                yddot.fill(0.0);
             }
             Trajectory::Lissajous {
                 start,
@@ -117,8 +145,7 @@ impl Trajectory {
                 ..
             } => {
                 let (a, da, dda) = min_jerk_profile(t / ramp, *ramp);
-                let n = start.len();
-                let (mut y, mut v, mut acc) = (start.clone(), DVector::zeros(n), DVector::zeros(n));
+                y.copy_from(start);
                 for i in 0..n {
                     let w = 2.0 * std::f64::consts::PI * frequency[i];
                     let (sin, cos) = (w * t + phase[i]).sin_cos();
@@ -126,10 +153,9 @@ impl Trajectory {
                     let dg = amplitude[i] * w * cos;
                     let ddg = -amplitude[i] * w * w * sin;
                     y[i] += a * g;
-                    v[i] = da * g + a * dg;
-                    acc[i] = dda * g + 2.0 * da * dg + a * ddg;
+                    ydot[i] = da * g + a * dg;
+                    yddot[i] = dda * g + 2.0 * da * dg + a * ddg;
                 }
-                (y, v, acc)
             }
         }
     }
@@ -140,13 +166,19 @@ impl Trajectory {
     }
 }
 
+/// One minimum-jerk leg from `from` to `to` at `τ` into `(y, ẏ, ÿ)`.
 fn leg(
     from: &DVector<f64>,
     to: &DVector<f64>,
     tau: f64,
     tf: f64,
-) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
+    (y, ydot, yddot): (&mut DVector<f64>, &mut DVector<f64>, &mut DVector<f64>),
+) {
     let (s, ds, dds) = min_jerk_profile(tau, tf);
-    let delta = to - from;
-    (from + &delta * s, &delta * ds, &delta * dds)
+    for i in 0..from.len() {
+        let delta = to[i] - from[i];
+        y[i] = from[i] + delta * s;
+        ydot[i] = delta * ds;
+        yddot[i] = delta * dds;
+    }
 }
