@@ -13,7 +13,8 @@ use dynamics::{Data, Model};
 use hardware::{CurrentLimiter, DeviceError, MotorState, OrientationSensor, TendonMotorBus};
 use ilc::{PdGains, Plant, PlantError, TrialData};
 use kinematics::{Chain, OutputMap};
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
+use num_dual::Dual64;
 use sim::{InputMap, Trajectory};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -83,12 +84,7 @@ pub struct TendonDrive {
 
 impl TendonDrive {
     /// A drive for `tendons` tendons with pre-tension `ū` and `limits`, through `P` (m × 3).
-    pub fn new(
-        p: nalgebra::DMatrix<f64>,
-        pretension: f64,
-        limits: TensionLimits,
-        motor: MotorModel,
-    ) -> Self {
+    pub fn new(p: DMatrix<f64>, pretension: f64, limits: TensionLimits, motor: MotorModel) -> Self {
         Self {
             tendons: p.nrows(),
             inputs: InputMap::Tendons {
@@ -122,27 +118,104 @@ impl TendonDrive {
         (self.motor.current_for(l.min), self.motor.current_for(l.max))
     }
 
+    /// Number of controller inputs `v` (3 for `P` of m × 3).
+    pub fn controls(&self) -> usize {
+        self.inputs.controls(self.tendons)
+    }
+
     /// Currents (A) for `v`; returns what the tension limits cost of the request,
     /// `v − W (u − ū)` ([`InputMap::shortfall`]: zero unless a limit binds and costs wrench).
     /// The current limiter's range is the tension limits' own, so it clips nothing more.
     pub fn currents(&self, v: &[f64], out: &mut [f64]) -> Result<DVector<f64>, String> {
+        let mut shortfall = DVector::zeros(v.len());
+        self.currents_into(v, out, &mut ShortfallMap::new(&self.inputs), &mut shortfall)?;
+        Ok(shortfall)
+    }
+
+    /// Fails unless the drive maps `inputs` controller inputs to `currents` tendon currents.
+    fn check_request(&self, inputs: usize, currents: usize) -> Result<(), String> {
         if !matches!(self.inputs, InputMap::Tendons { .. }) {
             return Err("the rig needs tendon actuation".into());
         }
-        if v.len() != 3 || out.len() != self.tendons {
+        if inputs != self.controls() || currents != self.tendons {
             return Err(format!(
-                "{} inputs and {} currents for a drive of 3 inputs and {} tendons",
-                v.len(),
-                out.len(),
+                "{inputs} inputs and {currents} currents for a drive of {} inputs and {} tendons",
+                self.controls(),
                 self.tendons
             ));
         }
+        Ok(())
+    }
+
+    /// [`TendonDrive::currents`] with the shortfall into `shortfall` (as long as `v`), through
+    /// `map` made for this drive: allocates nothing.
+    fn currents_into(
+        &self,
+        v: &[f64],
+        out: &mut [f64],
+        map: &mut ShortfallMap,
+        shortfall: &mut DVector<f64>,
+    ) -> Result<(), String> {
+        self.check_request(v.len(), out.len())?;
         self.inputs.apply(v, out);
-        let shortfall = self.inputs.shortfall(v, out);
+        map.write(v, out, shortfall);
         for o in out.iter_mut() {
             *o = self.motor.current_for(*o);
         }
-        Ok(shortfall)
+        Ok(())
+    }
+}
+
+/// [`InputMap::shortfall`] without allocating: `W` is computed once, not per call, and the
+/// products go to buffers of their own.
+#[derive(Debug, Clone)]
+struct ShortfallMap {
+    /// `W = P⁺` (p × m); `None` without tendons or for a `P` without full column rank.
+    wrench: Option<DMatrix<f64>>,
+    /// `ū` (N).
+    pretension: f64,
+    /// `u − ū` (N), m entries.
+    above: DVector<f64>,
+    /// `W (u − ū)`, p entries.
+    delivered: DVector<f64>,
+}
+
+impl ShortfallMap {
+    fn new(inputs: &InputMap) -> Self {
+        let wrench = inputs.wrench_map();
+        let (p, m) = wrench.as_ref().map_or((0, 0), DMatrix::shape);
+        let pretension = match inputs {
+            InputMap::Tendons { pretension, .. } => *pretension,
+            InputMap::Direct => 0.0,
+        };
+        Self {
+            wrench,
+            pretension,
+            above: DVector::zeros(m),
+            delivered: DVector::zeros(p),
+        }
+    }
+
+    /// `out = v − W (u − ū)`, or `0 · v` where [`InputMap::shortfall`] gives that (direct
+    /// actuation, rank-deficient `P`, `u` of another length).
+    fn write(&mut self, v: &[f64], u: &[f64], out: &mut DVector<f64>) {
+        match &self.wrench {
+            Some(w) if w.ncols() == u.len() && w.nrows() == v.len() => {
+                for (a, &x) in self.above.iter_mut().zip(u) {
+                    *a = x - self.pretension;
+                }
+                // `mul_to` is what `W * x` computes, into a buffer.
+                w.mul_to(&self.above, &mut self.delivered);
+                for ((o, &x), &d) in out.iter_mut().zip(v).zip(self.delivered.iter()) {
+                    *o = x - d;
+                }
+            }
+            _ => {
+                for (o, &x) in out.iter_mut().zip(v) {
+                    *o = x * 0.0;
+                }
+            }
+        }
     }
 }
 
@@ -203,10 +276,7 @@ pub struct Rig<M: TendonMotorBus, S: OrientationSensor> {
     interrupt: Arc<AtomicBool>,
     on_trial_start: Option<Box<dyn FnMut(usize) + Send>>,
     log: Arc<Mutex<RigLog>>,
-    states: Vec<MotorState>,
-    pulleys: Vec<f64>,
-    currents: Vec<f64>,
-    q: Vec<f64>,
+    buffers: CycleBuffers,
     velocity: VelocityFilter,
     /// The fault that ended an earlier trial: the rig runs no more trials after one.
     faulted: Option<String>,
@@ -222,6 +292,64 @@ impl<M: TendonMotorBus, S: OrientationSensor> std::fmt::Debug for Rig<M, S> {
             .field("config", &self.config)
             .finish_non_exhaustive()
     }
+}
+
+/// Everything a cycle writes, sized at set-up (m motors, n coordinates, p inputs and
+/// outputs) and reused: a cycle allocates nothing.
+#[derive(Debug, Clone)]
+struct CycleBuffers {
+    /// Motor states and their shaft angles (rad).
+    states: Vec<MotorState>,
+    pulleys: Vec<f64>,
+    /// Goal currents (A).
+    currents: Vec<f64>,
+    /// Filtered `q̇`.
+    qdot: Vec<f64>,
+    /// `q + q̇ ε`, and the output `y + ẏ ε` it maps to.
+    seeded: Vec<Dual64>,
+    output: Vec<Dual64>,
+    /// The reference `(y_d, ẏ_d, ÿ_d)` at the cycle's time.
+    reference: (DVector<f64>, DVector<f64>, DVector<f64>),
+    shortfall: ShortfallMap,
+    /// What the cycle returns.
+    sample: Sample,
+}
+
+impl CycleBuffers {
+    fn new(motors: usize, dof: usize, outputs: usize, drive: &TendonDrive) -> Self {
+        let zeros = || DVector::zeros(outputs);
+        Self {
+            states: vec![MotorState::default(); motors],
+            pulleys: vec![0.0; motors],
+            currents: vec![0.0; motors],
+            qdot: vec![0.0; dof],
+            seeded: vec![Dual64::from(0.0); dof],
+            output: vec![Dual64::from(0.0); outputs],
+            reference: (zeros(), zeros(), zeros()),
+            shortfall: ShortfallMap::new(&drive.inputs),
+            sample: Sample {
+                q: DVector::zeros(dof),
+                v: zeros(),
+                met: true,
+                shortfall: zeros(),
+            },
+        }
+    }
+}
+
+/// `y` and `ẏ = ∂h/∂q q̇` by one dual pass of `output` at `(q, q̇)`, into `out` (`y + ẏ ε`),
+/// through `seeded` (as long as `q`).
+fn output_and_rate(
+    output: &OutputMap,
+    chain: &Chain,
+    (q, qdot): (&[f64], &[f64]),
+    seeded: &mut [Dual64],
+    out: &mut [Dual64],
+) {
+    for ((d, &a), &b) in seeded.iter_mut().zip(q).zip(qdot) {
+        *d = Dual64::new(a, b);
+    }
+    output.evaluate_into(chain, seeded, out);
 }
 
 /// Why the rig could not be set up.
@@ -248,7 +376,9 @@ const WATCHDOG_SUSPECT: Duration = Duration::from_millis(50);
 
 impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
     /// A rig of `motors` (wrapped in the current limiter of `drive`), `imu`, `estimator`, for
-    /// the learning model `model` with output `output` tracking `reference`.
+    /// the learning model `model` with output `output` tracking `reference`. Fails unless
+    /// there is one motor per tendon and the drive's inputs, the output map and the reference
+    /// have one dimension `p`; every buffer a cycle needs is allocated here.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         motors: M,
@@ -267,13 +397,22 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
                 drive.tendons
             )));
         }
+        let chain = model.chain().clone();
+        let p = output.dim(&chain);
+        if reference.dim() != p || drive.controls() != p {
+            return Err(RigError::Setup(format!(
+                "a reference of {} outputs and a drive of {} inputs for an output map of {p}",
+                reference.dim(),
+                drive.controls()
+            )));
+        }
         let (lo, hi) = drive.current_range();
         let n = model.dof();
         Ok(Self {
             motors: CurrentLimiter::new(motors, lo, hi)?,
             imu,
             estimator,
-            chain: model.chain().clone(),
+            chain,
             output,
             reference,
             velocity: VelocityFilter::new(
@@ -286,10 +425,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
             on_trial_start: None,
             priority_noted: false,
             log: Arc::new(Mutex::new(RigLog::default())),
-            states: vec![MotorState::default(); m],
-            pulleys: vec![0.0; m],
-            currents: vec![0.0; m],
-            q: vec![0.0; n],
+            buffers: CycleBuffers::new(m, n, p, &drive),
             drive,
             faulted: None,
             last_command: None,
@@ -335,43 +471,75 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
     }
 
     /// One control cycle: read, estimate, check, command `v_ff` (+ PD on the reference at
-    /// `t`). This is the runner's whole per-cycle work besides sleeping.
+    /// `t`). This is the runner's whole per-cycle work besides sleeping; it allocates
+    /// nothing (the sample returned is the rig's own, overwritten by the next cycle).
     pub fn cycle(
         &mut self,
         t: f64,
         v_ff: &DVector<f64>,
         feedback: Option<PdGains>,
-    ) -> Result<Sample, String> {
+    ) -> Result<&Sample, String> {
+        self.estimate()?;
+        let b = &mut self.buffers;
+        b.qdot
+            .copy_from_slice(self.velocity.update(b.sample.q.as_slice()));
+        self.drive.check_request(v_ff.len(), b.currents.len())?;
+        b.sample.v.copy_from(v_ff);
+        if let Some(gains) = feedback {
+            self.add_feedback(t, gains);
+        }
+        self.command()?;
+        Ok(&self.buffers.sample)
+    }
+
+    /// Reads the motors and the IMU, estimates `q` into the sample and checks the envelope.
+    fn estimate(&mut self) -> Result<(), String> {
+        let b = &mut self.buffers;
         self.motors
-            .read_states(&mut self.states)
+            .read_states(&mut b.states)
             .map_err(|e| format!("motors: {e}"))?;
         let wxyz = self.imu.quaternion().map_err(|e| format!("IMU: {e}"))?;
-        for (p, s) in self.pulleys.iter_mut().zip(&self.states) {
+        for (p, s) in b.pulleys.iter_mut().zip(&b.states) {
             *p = s.position;
         }
         self.estimator
-            .configuration(wxyz, &self.pulleys, &mut self.q)
+            .configuration(wxyz, &b.pulleys, b.sample.q.as_mut_slice())
             .map_err(|e| format!("state estimation: {e}"))?;
-        self.check_envelope()?;
-        let qdot = self.velocity.update(&self.q).to_vec();
-        let mut v = v_ff.clone();
-        if let Some(g) = feedback {
-            let (yd, yd_rate, _) = self.reference.sample(t);
-            let seeded: Vec<num_dual::Dual64> = self
-                .q
-                .iter()
-                .zip(&qdot)
-                .map(|(&a, &b)| num_dual::Dual64::new(a, b))
-                .collect();
-            let y = self.output.evaluate(&self.chain, &seeded);
-            for i in 0..v.len().min(y.len()) {
-                v[i] += g.kp * (yd[i] - y[i].re) + g.kv * (yd_rate[i] - y[i].eps);
-            }
+        self.check_envelope()
+    }
+
+    /// `v += k_p (y_d − y) + k_v (ẏ_d − ẏ)` on the reference at `t` (s).
+    fn add_feedback(&mut self, t: f64, gains: PdGains) {
+        let b = &mut self.buffers;
+        let (yd, yd_rate, yd_accel) = &mut b.reference;
+        self.reference.sample_into(t, yd, yd_rate, yd_accel);
+        let state = (b.sample.q.as_slice(), b.qdot.as_slice());
+        output_and_rate(
+            &self.output,
+            &self.chain,
+            state,
+            &mut b.seeded,
+            &mut b.output,
+        );
+        for (i, y) in b.output.iter().enumerate() {
+            b.sample.v[i] += gains.kp * (yd[i] - y.re) + gains.kv * (yd_rate[i] - y.eps);
         }
-        let shortfall = self.drive.currents(v.as_slice(), &mut self.currents)?;
-        let met = !InputMap::falls_short(&shortfall, v.as_slice());
+    }
+
+    /// Sends the sample's `v` as currents (recording the shortfall), and after a long gap
+    /// asks the motors whether their watchdog expired in it.
+    fn command(&mut self) -> Result<(), String> {
+        let b = &mut self.buffers;
+        let v = b.sample.v.as_slice();
+        self.drive.currents_into(
+            v,
+            &mut b.currents,
+            &mut b.shortfall,
+            &mut b.sample.shortfall,
+        )?;
+        b.sample.met = !InputMap::falls_short(&b.sample.shortfall, v);
         self.motors
-            .command_currents(&self.currents)
+            .command_currents(&b.currents)
             .map_err(|e| format!("motors: {e}"))?;
         let now = Instant::now();
         let gap = self.last_command.map(|t| now - t);
@@ -382,23 +550,19 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
                 format!("motors after a {ms:.0} ms pause: {e}")
             })?;
         }
-        Ok(Sample {
-            q: DVector::from_column_slice(&self.q),
-            v,
-            met,
-            shortfall,
-        })
+        Ok(())
     }
 
     fn check_envelope(&self) -> Result<(), String> {
-        let n = self.q.len();
+        let q = self.buffers.sample.q.as_slice();
+        let n = q.len();
         let seg = &self.chain.segments()[0];
         let bend = seg
-            .bend_toward(&self.q, 0.0)
-            .hypot(seg.bend_toward(&self.q, std::f64::consts::FRAC_PI_2));
+            .bend_toward(q, 0.0)
+            .hypot(seg.bend_toward(q, std::f64::consts::FRAC_PI_2));
         let e = self.config.envelope;
-        if !self.q.iter().all(|x| x.is_finite()) {
-            return Err(format!("estimated state {:?} is not finite", self.q));
+        if !q.iter().all(|x| x.is_finite()) {
+            return Err(format!("estimated state {q:?} is not finite"));
         }
         if bend > e.max_bend {
             return Err(format!(
@@ -406,10 +570,10 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
                 e.max_bend
             ));
         }
-        if self.q[n - 1].abs() > e.max_elongation {
+        if q[n - 1].abs() > e.max_elongation {
             return Err(format!(
                 "state outside the envelope: |δL| = {:.4} m > {} m",
-                self.q[n - 1].abs(),
+                q[n - 1].abs(),
                 e.max_elongation
             ));
         }
@@ -437,114 +601,165 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
         Ok(())
     }
 
+    /// Checks the input, turns torque on and holds the first input for `settle`; then the
+    /// trial-start hook runs.
+    fn start_trial(&mut self, iteration: usize, feedforward: &[DVector<f64>]) -> Result<(), Fault> {
+        let before = |e: String| fault(iteration, "before the trial,", 0.0, e);
+        let p = self.buffers.sample.v.len();
+        if feedforward.is_empty() || feedforward.iter().any(|v| v.len() != p) {
+            return Err(before(format!(
+                "input must be {} samples of {p} values",
+                feedforward.len()
+            )));
+        }
+        if let Some(earlier) = &self.faulted {
+            return Err(before(format!(
+                "the rig stopped after an earlier fault ({earlier})"
+            )));
+        }
+        self.interrupted().map_err(before)?;
+        // The driver turns torque on from a confirmed zero goal (never an old command).
+        self.motors
+            .set_torque(true)
+            .map_err(|e| fault(iteration, "torque on,", 0.0, e.to_string()))?;
+        self.last_command = Some(Instant::now());
+        self.estimator.reset();
+        self.velocity.reset();
+        self.hold(&feedforward[0], self.config.settle)
+            .map_err(|e| fault(iteration, "settling,", 0.0, e))?;
+        if let Some(hook) = &mut self.on_trial_start {
+            hook(iteration);
+        }
+        Ok(())
+    }
+
     fn run_trial(
         &mut self,
         iteration: usize,
         feedforward: &[DVector<f64>],
         feedback: Option<PdGains>,
     ) -> Result<(TrialData, TrialTiming), Fault> {
-        let fault = |stage: &str, t: f64, e: String| {
-            let stage = if stage.is_empty() {
-                String::new()
-            } else {
-                format!("{stage} ")
-            };
-            Fault(format!("iteration {iteration}, {stage}t = {t:.3} s: {e}"))
-        };
-        let p = 3;
-        if feedforward.is_empty() || feedforward.iter().any(|v| v.len() != p) {
-            return Err(fault(
-                "before the trial,",
-                0.0,
-                format!("input must be {} samples of {p} values", feedforward.len()),
-            ));
-        }
-        if let Some(earlier) = &self.faulted {
-            return Err(fault(
-                "before the trial,",
-                0.0,
-                format!("the rig stopped after an earlier fault ({earlier})"),
-            ));
-        }
-        self.interrupted()
-            .map_err(|e| fault("before the trial,", 0.0, e))?;
-        // The driver turns torque on from a confirmed zero goal (never an old command).
-        self.motors
-            .set_torque(true)
-            .map_err(|e| fault("torque on,", 0.0, e.to_string()))?;
-        self.last_command = Some(Instant::now());
-        self.estimator.reset();
-        self.velocity.reset();
+        self.start_trial(iteration, feedforward)?;
         let period = self.config.period;
-        self.hold(&feedforward[0], self.config.settle)
-            .map_err(|e| fault("settling,", 0.0, e))?;
-        if let Some(hook) = &mut self.on_trial_start {
-            hook(iteration);
-        }
-        let samples = feedforward.len();
-        let mut q = Vec::with_capacity(samples);
-        let mut input = Vec::with_capacity(samples);
-        let mut unmet = 0;
-        let mut shortfalls = Vec::with_capacity(samples);
-        let mut starts = Vec::with_capacity(samples);
-        let mut work = 0.0;
-        let mut overruns = 0;
+        let ts = period.as_secs_f64();
+        let mut record = Recording::new(
+            feedforward.len(),
+            self.buffers.sample.q.len(),
+            feedforward[0].len(),
+        );
         let t0 = Instant::now();
         for (k, v_k) in feedforward.iter().enumerate() {
             let deadline = t0 + period * k as u32;
             sleep_until(deadline);
             let began = Instant::now();
-            starts.push(began.duration_since(t0).as_secs_f64());
-            let t = k as f64 * period.as_secs_f64();
-            self.interrupted().map_err(|e| fault("", t, e))?;
-            let sample = self.cycle(t, v_k, feedback).map_err(|e| fault("", t, e))?;
+            record.starts.push(began.duration_since(t0).as_secs_f64());
+            let t = k as f64 * ts;
+            self.interrupted().map_err(|e| fault(iteration, "", t, e))?;
+            let sample = self
+                .cycle(t, v_k, feedback)
+                .map_err(|e| fault(iteration, "", t, e))?;
             let spent = began.elapsed();
-            work += spent.as_secs_f64();
-            if Instant::now() > deadline + period {
-                overruns += 1;
-            }
-            unmet += usize::from(!sample.met);
-            shortfalls.push(sample.shortfall);
-            q.push(sample.q);
-            input.push(sample.v);
+            let overran = Instant::now() > deadline + period;
+            record.keep(k, sample);
+            record.work += spent.as_secs_f64();
+            record.overruns += usize::from(overran);
         }
         // A watchdog that expired unnoticed would have zeroed the goals mid-trial.
-        self.motors.check_hardware().map_err(|e| {
-            fault(
-                "end of the trial,",
-                samples as f64 * period.as_secs_f64(),
-                e.to_string(),
-            )
-        })?;
-        let ts = period.as_secs_f64();
-        let qdot = central_differences(&q, ts);
+        let end = record.samples() as f64 * ts;
+        self.motors
+            .check_hardware()
+            .map_err(|e| fault(iteration, "end of the trial,", end, e.to_string()))?;
+        let timing = timing_of(iteration, &record.starts, ts, record.work, record.overruns);
+        Ok((self.trial_data(record, ts), timing))
+    }
+
+    /// The recorded trial as the learning takes it: `q̇` by central differences, `y` and `ẏ`
+    /// through the output map.
+    fn trial_data(&mut self, record: Recording, ts: f64) -> TrialData {
+        let samples = record.samples();
+        let qdot = central_differences(&record.q, ts);
         let (mut y, mut ydot) = (Vec::with_capacity(samples), Vec::with_capacity(samples));
-        for (qk, vk) in q.iter().zip(&qdot) {
-            let seeded: Vec<num_dual::Dual64> = qk
-                .iter()
-                .zip(vk.iter())
-                .map(|(&a, &b)| num_dual::Dual64::new(a, b))
-                .collect();
-            let out = self.output.evaluate(&self.chain, &seeded);
-            y.push(out.map(|d| d.re));
-            ydot.push(out.map(|d| d.eps));
+        let b = &mut self.buffers;
+        for (qk, vk) in record.q.iter().zip(&qdot) {
+            let state = (qk.as_slice(), vk.as_slice());
+            output_and_rate(
+                &self.output,
+                &self.chain,
+                state,
+                &mut b.seeded,
+                &mut b.output,
+            );
+            y.push(DVector::from_iterator(
+                b.output.len(),
+                b.output.iter().map(|d| d.re),
+            ));
+            ydot.push(DVector::from_iterator(
+                b.output.len(),
+                b.output.iter().map(|d| d.eps),
+            ));
         }
-        let timing = timing_of(iteration, &starts, ts, work, overruns);
-        Ok((
-            TrialData {
-                time: (0..samples).map(|k| k as f64 * ts).collect(),
-                q,
-                qdot,
-                y,
-                ydot,
-                input,
-                saturated_samples: unmet,
-                shortfall: ilc::Shortfall::of(&shortfalls),
-                // The rig does not know its own dynamics.
-                true_input_gain: None,
-            },
-            timing,
-        ))
+        TrialData {
+            time: (0..samples).map(|k| k as f64 * ts).collect(),
+            q: record.q,
+            qdot,
+            y,
+            ydot,
+            input: record.input,
+            saturated_samples: record.unmet,
+            shortfall: ilc::Shortfall::of(&record.shortfalls),
+            // The rig does not know its own dynamics.
+            true_input_gain: None,
+        }
+    }
+}
+
+/// The fault of `iteration` at `stage` ("settling,"; empty in the loop) and time `t` (s).
+fn fault(iteration: usize, stage: &str, t: f64, e: impl std::fmt::Display) -> Fault {
+    let stage = if stage.is_empty() {
+        String::new()
+    } else {
+        format!("{stage} ")
+    };
+    Fault(format!("iteration {iteration}, {stage}t = {t:.3} s: {e}"))
+}
+
+/// A trial's samples, allocated before its first period: the loop copies each cycle's
+/// sample into place and allocates nothing.
+struct Recording {
+    q: Vec<DVector<f64>>,
+    input: Vec<DVector<f64>>,
+    shortfalls: Vec<DVector<f64>>,
+    /// Start of each cycle since the first (s).
+    starts: Vec<f64>,
+    unmet: usize,
+    /// Total time of the cycles' work (s).
+    work: f64,
+    overruns: usize,
+}
+
+impl Recording {
+    fn new(samples: usize, dof: usize, inputs: usize) -> Self {
+        Self {
+            q: vec![DVector::zeros(dof); samples],
+            input: vec![DVector::zeros(inputs); samples],
+            shortfalls: vec![DVector::zeros(inputs); samples],
+            starts: Vec::with_capacity(samples),
+            unmet: 0,
+            work: 0.0,
+            overruns: 0,
+        }
+    }
+
+    fn samples(&self) -> usize {
+        self.q.len()
+    }
+
+    /// Copies sample `k`.
+    fn keep(&mut self, k: usize, sample: &Sample) {
+        self.unmet += usize::from(!sample.met);
+        self.q[k].copy_from(&sample.q);
+        self.input[k].copy_from(&sample.v);
+        self.shortfalls[k].copy_from(&sample.shortfall);
     }
 }
 
