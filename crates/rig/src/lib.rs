@@ -8,6 +8,26 @@
 //!   an [`EmulatedArm`] (the simulated true plant) in real time.
 //!
 //! docs/rig.md gives the wiring, frames, calibration, motor model and safety behaviour.
+//!
+//! ```
+//! use actuation::{TensionLimits, Tendons};
+//! use rig::{MotorModel, TendonDrive};
+//!
+//! // The paper's four tendons: P = W⁺ maps a wrench v = [τx, τy, fz] (N·m, N) to tensions.
+//! let p = Tendons::evenly_spaced(4, 0.02, 0).wrench_map().pseudo_inverse(1e-12)?;
+//! let motor = MotorModel::default(); // XD430-T350-R, 10 mm pulley
+//! let drive = TendonDrive::new(p.clone(), 5.0, TensionLimits { min: 0.1, max: 100.0 }, motor);
+//! let v = [0.0, 0.05, 0.0];
+//! let mut currents = [0.0; 4];
+//! let shortfall = drive.currents(&v, &mut currents).map_err(|e| e.to_string())?;
+//! assert!(shortfall.norm() < 1e-9, "within the limits, the wrench is delivered exactly");
+//! let tensions = &p * nalgebra::DVector::from_column_slice(&v);
+//! for (k, i) in currents.iter().enumerate() {
+//!     let tension = tensions[k] + 5.0; // the pre-tension ū = 5 N on every tendon
+//!     assert!((i.abs() - tension * motor.pulley_radius / motor.torque_constant).abs() < 1e-9);
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod arm;
 mod emulator;
