@@ -11,8 +11,8 @@ use kinematics::CoordinateMap;
 use nalgebra::{DMatrix, DVector, Vector3};
 use sim::{Hit, InputMap, Integrator, ModelView, PlantDifferences, SimSettings, Trajectory, Twin};
 use softilc_files::{
-    ActuationSpec, DEFAULT_PRETENSION, DEFAULT_TENSION_LIMITS, GainSpec, GainValue, GuessSpec,
-    MeasureSpec, MethodSpec, ReferenceSpec, Robot, RobotSpec, ScaleSpec, ScenarioError,
+    ActuationSpec, CheckError, DEFAULT_PRETENSION, DEFAULT_TENSION_LIMITS, GainSpec, GainValue,
+    GuessSpec, MeasureSpec, MethodSpec, ReferenceSpec, Robot, RobotSpec, ScaleSpec, ScenarioError,
     ScenarioSpec, TermsSpec, load_robot, read_scenario_spec,
 };
 use std::path::{Path, PathBuf};
@@ -89,29 +89,19 @@ impl Scenario {
             plant_robot,
             path: path.to_owned(),
         };
-        scenario.check().map_err(|message| ScenarioError::Invalid {
-            path: path.to_owned(),
-            message,
-        })?;
+        scenario
+            .check()
+            .map_err(|e| ScenarioError::invalid(path, &scenario.spec.spans, e))?;
         Ok(scenario)
     }
 }
 
-/// `line N: ` of the first line of `path` holding `key:` after one holding `within:` (for
-/// errors found after parsing); empty if the file or the keys are not found.
-fn line_of(path: &Path, within: &str, key: &str) -> String {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return String::new();
-    };
-    let mut inside = false;
-    for (i, line) in text.lines().enumerate() {
-        let code = line.split("//").next().unwrap_or("");
-        inside |= code.contains(&format!("{within}:"));
-        if inside && code.contains(&format!("{key}:")) {
-            return format!("line {}: ", i + 1);
-        }
+/// A robot the learning can drive.
+fn check_actuated(robot: &Robot) -> Result<(), CheckError> {
+    match robot.model.actuation() {
+        Some(_) => Ok(()),
+        None => Err("the robot has no actuation to learn".into()),
     }
-    String::new()
 }
 
 /// `robot` with the scenario's multiplicative plant errors applied (exact for factors of 1).
@@ -207,190 +197,31 @@ fn guess_of(g: GuessSpec) -> InitialInput {
 }
 
 impl Scenario {
-    fn check(&self) -> Result<(), String> {
-        let p = self.robot.output.dim(self.robot.model.chain());
-        let dims: Vec<usize> = match &self.spec.reference {
-            ReferenceSpec::MinimumJerk { from, to, .. } => vec![from.len(), to.len()],
-            ReferenceSpec::Waypoints { points, .. } => points.iter().map(Vec::len).collect(),
-            ReferenceSpec::Constant { from, value, .. } => vec![from.len(), value.len()],
-            ReferenceSpec::Lissajous {
-                start,
-                centre,
-                amplitude,
-                frequency,
-                phase,
-                ..
-            } => [start, centre, amplitude, frequency, phase]
-                .iter()
-                .map(|v| v.len())
-                .collect(),
-        };
-        if let Some(d) = dims.iter().find(|&&d| d != p) {
-            return Err(format!(
-                "reference points have {d} values, the robot's output has {p}"
-            ));
-        }
-        if matches!(&self.spec.reference, ReferenceSpec::Waypoints { points, .. } if points.len() < 2)
-        {
-            return Err("a Waypoints reference needs at least two points".into());
-        }
-        let duration = self.trajectory().duration();
-        if !(duration > 0.0 && duration.is_finite()) {
-            return Err(format!("reference duration must be > 0 (got {duration})"));
-        }
-        if let ReferenceSpec::Lissajous {
-            start,
-            centre,
-            amplitude,
-            frequency,
-            phase,
-            ramp,
-            ..
-        } = &self.spec.reference
-        {
-            if !(*ramp > 0.0 && *ramp <= duration) {
-                return Err(format!(
-                    "a Lissajous reference's ramp must be in (0, duration] (got {ramp})"
-                ));
-            }
-            let values = [start, centre, amplitude, frequency, phase];
-            if values.iter().flat_map(|v| v.iter()).any(|x| !x.is_finite()) {
-                return Err("a Lissajous reference's values must be finite".into());
-            }
-        }
-        let sim = &self.spec.simulation;
-        if !(sim.sample_period > 0.0 && sim.sample_period < duration) {
-            return Err(format!(
-                "sample_period must be in (0, duration) (got {})",
-                sim.sample_period
-            ));
-        }
-        if let Some(d) = self
-            .spec
-            .speed_series
-            .iter()
-            .find(|&&d| !(d.is_finite() && d > sim.sample_period))
-        {
-            return Err(format!(
-                "speed_series durations must be finite and longer than sample_period (got {d})"
-            ));
-        }
-        let mut durations = self.spec.speed_series.clone();
-        durations.sort_by(f64::total_cmp);
-        if let Some(w) = durations.windows(2).find(|w| w[0] == w[1]) {
-            return Err(format!("speed_series lists {} s twice", w[0]));
-        }
-        let mut names = vec!["ilc"];
-        for v in &self.spec.variants {
-            let plain = !v.name.is_empty()
-                && v.name != "."
-                && v.name != ".."
-                && !v.name.contains(['/', '\\']);
-            if !plain {
-                return Err(format!(
-                    "variant name {:?} must be a plain folder name (it names traces/NAME/)",
-                    v.name
-                ));
-            }
-            if names.contains(&v.name.as_str()) || v.name == "pd" {
-                return Err(format!(
-                    "variant name {:?} is used twice (\"ilc\" and \"pd\" are taken)",
-                    v.name
-                ));
-            }
-            names.push(&v.name);
-        }
-        let c = &self.spec.controller;
-        let dampings = std::iter::once(c.inverse_damping)
-            .chain(self.spec.variants.iter().map(|v| v.inverse_damping));
-        if let Some(d) = dampings.flatten().find(|d| !(d.is_finite() && *d >= 0.0)) {
-            return Err(format!("inverse_damping must be finite and >= 0 (got {d})"));
-        }
-        let guesses = std::iter::once(("controller", c.initial_guess)).chain(
-            self.spec
-                .variants
-                .iter()
-                .filter_map(|v| v.initial_guess.map(|g| (v.name.as_str(), g))),
-        );
-        for (who, guess) in guesses {
-            if matches!(guess, GuessSpec::Baseline) && self.spec.baseline.is_none() {
-                let whom = if who == "controller" {
-                    format!(
-                        "{}the controller",
-                        line_of(&self.path, "controller", "initial_guess")
-                    )
-                } else {
-                    format!("variant {who:?}")
-                };
-                return Err(format!(
-                    "{whom} has initial_guess: Baseline, but the scenario has no baseline (add `baseline: (kp: …, kv: …)`: the PD trial whose input it starts from)"
-                ));
-            }
-        }
-        c.kp.check("controller kp", p)?;
-        c.kv.check("controller kv", p)?;
+    /// Every check of the scenario, spec first, then what needs its robots and twin.
+    fn check(&self) -> Result<(), CheckError> {
+        let spec = &self.spec;
+        let outputs = self.robot.output.dim(self.robot.model.chain());
         let controls = self.input_map().controls(self.robot.model.inputs());
-        c.gain.check("controller gain", p, controls)?;
-        for v in &self.spec.variants {
-            if let Some(g) = &v.gain {
-                g.check(&format!("variant {:?} gain", v.name), p, controls)?;
-            }
+        let has_baseline = spec.baseline.is_some();
+        (spec.reference.check(outputs)).map_err(|e| e.within("reference"))?;
+        (spec.simulation)
+            .check(spec.reference.duration())
+            .map_err(|e| e.within("simulation"))?;
+        spec.check_speed_series()?;
+        spec.check_variant_names()?;
+        (spec.controller)
+            .check(outputs, controls, has_baseline)
+            .map_err(|e| e.within("controller"))?;
+        for (i, v) in spec.variants.iter().enumerate() {
+            v.check(outputs, controls, has_baseline)
+                .map_err(|e| e.within(&format!("variants[{i}]")))?;
         }
-        for v in &self.spec.variants {
-            if let Some(kp) = &v.kp {
-                kp.check(&format!("variant {:?} kp", v.name), p)?;
-            }
-            if let Some(kv) = &v.kv {
-                kv.check(&format!("variant {:?} kv", v.name), p)?;
-            }
-        }
-        if !(sim.rtol > 0.0 && sim.atol > 0.0) {
-            return Err(format!(
-                "simulation tolerances must be > 0 (got rtol {}, atol {})",
-                sim.rtol, sim.atol
-            ));
-        }
-        if let MethodSpec::Rk4 { dt } = sim.method
-            && !(dt > 0.0 && dt <= sim.sample_period)
-        {
-            return Err(format!(
-                "Rk4 step dt must be in (0, sample_period] (got {dt})"
-            ));
-        }
-        if self.robot.model.actuation().is_none() {
-            return Err("the robot has no actuation to learn".into());
-        }
-        if let Some(q) = &self.spec.initial_q
-            && q.len() != self.robot.model.dof()
-        {
-            return Err(format!(
-                "initial_q has {} values, the robot has {} coordinates",
-                q.len(),
-                self.robot.model.dof()
-            ));
-        }
-        if self.spec.stop.max_iterations == 0 {
-            return Err("stop.max_iterations must be at least 1".into());
-        }
-        let plant = &self.spec.plant;
-        plant
-            .measurement_noise
-            .check("plant.measurement_noise", p)
-            .map_err(|e| format!("{}{e}", line_of(&self.path, "plant", "measurement_noise")))?;
-        if (0..p).any(|i| plant.measurement_noise.component(i) < 0.0) || plant.actuator_noise < 0.0
-        {
-            return Err("plant noise levels must be >= 0".into());
-        }
-        let twin = self.twin()?;
-        if plant.initial_error.len() > twin.model.dof() {
-            return Err(format!(
-                "{}plant.initial_error has {} values, the plant has {} coordinates",
-                line_of(&self.path, "plant", "initial_error"),
-                plant.initial_error.len(),
-                twin.model.dof()
-            ));
-        }
-        Ok(())
+        check_actuated(&self.robot)?;
+        spec.check_initial_q(self.robot.model.dof())?;
+        spec.stop.check().map_err(|e| e.within("stop"))?;
+        let plant_dof = self.plant_robot.as_ref().unwrap_or(&self.robot).model.dof();
+        (spec.plant.check(outputs, plant_dof)).map_err(|e| e.within("plant"))?;
+        self.checked_twin().map(|_| ())
     }
 
     /// The reference sampled at `twin`'s control period, one sample per trial sample.
@@ -463,9 +294,15 @@ impl Scenario {
                 *d = duration;
             }
         }
-        scenario.check().map_err(|message| ScenarioError::Invalid {
-            path: self.path.clone(),
-            message: format!("speed series at {duration} s: {message}"),
+        // The retimed fields are not the file's.
+        scenario.spec.spans.forget("reference");
+        scenario.spec.spans.forget("speed_series");
+        scenario.check().map_err(|e| {
+            let e = CheckError {
+                message: format!("speed series at {duration} s: {}", e.message),
+                ..e
+            };
+            ScenarioError::invalid(&self.path, &scenario.spec.spans, e)
         })?;
         Ok(scenario)
     }
@@ -529,38 +366,38 @@ impl Scenario {
 
     /// The true plant's robot: `plant.robot` or the scenario's, with `plant.scale` applied.
     pub fn true_robot(&self) -> Result<Robot, String> {
+        self.checked_true_robot().map_err(|e| e.message)
+    }
+
+    fn checked_true_robot(&self) -> Result<Robot, CheckError> {
         let base = self.plant_robot.as_ref().unwrap_or(&self.robot);
         let Some(scale) = &self.spec.plant.scale else {
             return Ok(base.clone());
         };
         scaled(&base.spec, scale)
             .and_then(|spec| spec.build())
-            .map_err(|e| format!("{}plant.scale: {e}", line_of(&self.path, "plant", "scale")))
+            .map_err(|e| CheckError::at("plant.scale", format!("plant.scale: {e}")))
     }
 
     /// How the learning model reads the true plant, `None` when their coordinates agree.
-    fn model_view(&self, plant: &Robot) -> Result<Option<ModelView>, String> {
-        let field = || {
-            format!(
-                "{}plant.robot {:?}",
-                line_of(&self.path, "plant", "robot"),
-                self.spec.plant.robot.as_deref().unwrap_or(&self.spec.robot)
-            )
+    fn model_view(&self, plant: &Robot) -> Result<Option<ModelView>, CheckError> {
+        let (field, file) = match &self.spec.plant.robot {
+            Some(file) => ("plant.robot", file),
+            None => ("robot", &self.spec.robot),
         };
+        let error = |what: String| CheckError::at(field, format!("plant.robot {file:?}: {what}"));
         let (model, true_model) = (&self.robot.model, &plant.model);
         if true_model.inputs() != model.inputs() {
-            return Err(format!(
-                "{}: the plant has {} actuators, the learning model {}: the input cannot be shared",
-                field(),
+            return Err(error(format!(
+                "the plant has {} actuators, the learning model {}: the input cannot be shared",
                 true_model.inputs(),
                 model.inputs()
-            ));
+            )));
         }
         let map = CoordinateMap::new(true_model.chain(), model.chain()).map_err(|e| {
-            format!(
-                "{}: its outputs cannot be mapped into the model's: {e}",
-                field()
-            )
+            error(format!(
+                "its outputs cannot be mapped into the model's: {e}"
+            ))
         })?;
         if map.is_identity() {
             return Ok(None);
@@ -595,14 +432,14 @@ impl Scenario {
 
     /// The simulated plant (the true robot plus the scenario's differences).
     pub fn twin(&self) -> Result<Twin, String> {
-        let spec = &self.spec;
-        let plant = self.true_robot()?;
+        self.checked_twin().map_err(|e| e.message)
+    }
+
+    fn checked_twin(&self) -> Result<Twin, CheckError> {
+        let plant = self.checked_true_robot()?;
         let view = self.model_view(&plant)?;
         let last = plant.model.segments().len() - 1;
-        let extra: Vec<Payload> = spec
-            .plant
-            .payloads
-            .iter()
+        let extra: Vec<Payload> = (self.spec.plant.payloads.iter())
             .map(|p| Payload {
                 mass: p.mass,
                 segment: p.segment.unwrap_or(last),
@@ -611,16 +448,34 @@ impl Scenario {
             .collect();
         let mut payloads = plant.model.payloads().to_vec();
         payloads.extend(extra.iter().copied());
-        let model = plant
-            .model
-            .with_payloads(payloads)
-            .map_err(|e| format!("plant.payloads: {e}"))?;
-        let differences = PlantDifferences {
+        let model = (plant.model.with_payloads(payloads))
+            .map_err(|e| CheckError::at("plant.payloads", format!("plant.payloads: {e}")))?;
+        let model_q = self.model_initial_q()?;
+        // The same physical start in the plant's coordinates.
+        let initial_q = match &view {
+            Some(_) => CoordinateMap::new(self.robot.model.chain(), model.chain())
+                .map_err(|e| format!("initial_q: {e}"))?
+                .apply(&model_q, &[]),
+            None => model_q,
+        };
+        Ok(Twin {
+            model,
+            output: self.robot.output.clone(),
+            view,
+            inputs: self.input_map(),
+            differences: self.differences(extra),
+            settings: self.sim_settings(),
+            initial_q,
+        })
+    }
+
+    /// What the true plant has that the learning model does not: `extra` payloads, hits and
+    /// noise.
+    fn differences(&self, extra: Vec<Payload>) -> PlantDifferences {
+        let plant = &self.spec.plant;
+        PlantDifferences {
             extra_payloads: extra,
-            hits: spec
-                .plant
-                .hits
-                .iter()
+            hits: (plant.hits.iter())
                 .map(|h| Hit {
                     iterations: h.iterations.clone(),
                     start: h.start,
@@ -629,14 +484,18 @@ impl Scenario {
                 })
                 .collect(),
             measurement_noise: (0..self.robot.output.dim(self.robot.model.chain()))
-                .map(|i| spec.plant.measurement_noise.component(i))
+                .map(|i| plant.measurement_noise.component(i))
                 .collect(),
-            actuator_noise: spec.plant.actuator_noise,
-            initial_error: spec.plant.initial_error.clone(),
-            seed: spec.plant.seed,
-        };
-        let sim = &spec.simulation;
-        let settings = SimSettings {
+            actuator_noise: plant.actuator_noise,
+            initial_error: plant.initial_error.clone(),
+            seed: plant.seed,
+        }
+    }
+
+    /// The sampling and the integrator.
+    fn sim_settings(&self) -> SimSettings {
+        let sim = &self.spec.simulation;
+        SimSettings {
             sample_period: sim.sample_period,
             integrator: match sim.method {
                 MethodSpec::Esdirk34 => Integrator::Esdirk34 {
@@ -651,24 +510,7 @@ impl Scenario {
             },
             pcc_min_bend: sim.pcc_min_bend,
             ..SimSettings::default()
-        };
-        let model_q = self.model_initial_q()?;
-        // The same physical start in the plant's coordinates.
-        let initial_q = match &view {
-            Some(_) => CoordinateMap::new(self.robot.model.chain(), model.chain())
-                .map_err(|e| format!("initial_q: {e}"))?
-                .apply(&model_q, &[]),
-            None => model_q,
-        };
-        Ok(Twin {
-            model,
-            output: self.robot.output.clone(),
-            view,
-            inputs: self.input_map(),
-            differences,
-            settings,
-            initial_q,
-        })
+        }
     }
 
     /// The scenario's controller and its variants.

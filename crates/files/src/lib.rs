@@ -21,12 +21,14 @@
 
 mod robot;
 mod scenario;
+mod spans;
 mod summary;
 mod sweep;
 mod write;
 
 pub use robot::*;
 pub use scenario::*;
+pub use spans::{FieldSpans, Position};
 pub use summary::*;
 pub use sweep::*;
 pub use write::{write_atomically, write_json_atomically};

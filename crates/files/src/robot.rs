@@ -225,14 +225,17 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot, RobotFileError> {
     })
 }
 
-/// Reads a RON file of this project's schemas (robot or scenario).
 /// Reads and parses a RON file of any schema (errors name the file, line and column).
 pub fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RobotFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
+    parse_ron(&read_text(path)?, path)
+}
+
+/// A file's text.
+pub(crate) fn read_text(path: &Path) -> Result<String, RobotFileError> {
+    std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
         path: path.to_owned(),
         source,
-    })?;
-    parse_ron(&text, path)
+    })
 }
 
 /// Parses RON with bare optional values and newtype variants; errors carry line and column.

@@ -1,7 +1,8 @@
 //! Scenario files: a robot, how the true plant differs, the reference, the controller, the
 //! stopping rule and the baseline (schema in `docs/scenarios.md`).
 
-use crate::robot::{PayloadSpec, RobotFileError, read_ron};
+use crate::robot::{PayloadSpec, RobotFileError, parse_ron, read_text};
+use crate::spans::FieldSpans;
 use nalgebra::DVector;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -44,6 +45,140 @@ pub struct ScenarioSpec {
     /// with the reference retimed (hit windows keep their times). Empty: one run.
     #[serde(default)]
     pub speed_series: Vec<f64>,
+    /// Where the file writes each field (empty for a spec not read from a file); an edit
+    /// forgets the fields it changes.
+    #[serde(skip)]
+    pub spans: FieldSpans,
+}
+
+/// A failed check of a scenario: what is wrong and, when one field holds the value at fault,
+/// that field's path (`plant.measurement_noise`, `variants[1].kp`), to locate the error.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CheckError {
+    /// The field at fault, if one is.
+    pub field: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl CheckError {
+    /// `message` about `field` (a path, relative to the spec that checks it).
+    pub fn at(field: impl Into<String>, message: impl Into<String>) -> CheckError {
+        CheckError {
+            field: Some(field.into()),
+            message: message.into(),
+        }
+    }
+
+    /// The same error with its field's path made relative to `parent` (`kp` in
+    /// `controller`: `controller.kp`).
+    pub fn within(self, parent: &str) -> CheckError {
+        CheckError {
+            field: self.field.map(|f| match f.starts_with('[') {
+                true => format!("{parent}{f}"),
+                false => format!("{parent}.{f}"),
+            }),
+            message: self.message,
+        }
+    }
+}
+
+impl From<String> for CheckError {
+    fn from(message: String) -> CheckError {
+        CheckError {
+            field: None,
+            message,
+        }
+    }
+}
+
+impl From<&str> for CheckError {
+    fn from(message: &str) -> CheckError {
+        message.to_owned().into()
+    }
+}
+
+impl std::fmt::Display for CheckError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// Locates a message from a check of `field` (for `map_err`).
+fn at(field: &str) -> impl FnOnce(String) -> CheckError + '_ {
+    move |message| CheckError::at(field, message)
+}
+
+impl ScenarioSpec {
+    /// The speed series' durations: each finite, longer than the sample period, once.
+    pub fn check_speed_series(&self) -> Result<(), CheckError> {
+        let period = self.simulation.sample_period;
+        if let Some((i, d)) =
+            (self.speed_series.iter().enumerate()).find(|(_, d)| !(d.is_finite() && **d > period))
+        {
+            return Err(CheckError::at(
+                format!("speed_series[{i}]"),
+                format!(
+                    "speed_series durations must be finite and longer than sample_period (got {d})"
+                ),
+            ));
+        }
+        let mut durations = self.speed_series.clone();
+        durations.sort_by(f64::total_cmp);
+        match durations.windows(2).find(|w| w[0] == w[1]) {
+            Some(w) => Err(CheckError::at(
+                "speed_series",
+                format!("speed_series lists {} s twice", w[0]),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The variants' names: plain folder names, each once, neither `ilc` nor `pd`.
+    pub fn check_variant_names(&self) -> Result<(), CheckError> {
+        let mut names = vec!["ilc"];
+        for (i, v) in self.variants.iter().enumerate() {
+            let field = format!("variants[{i}].name");
+            let plain = !v.name.is_empty()
+                && v.name != "."
+                && v.name != ".."
+                && !v.name.contains(['/', '\\']);
+            if !plain {
+                return Err(CheckError::at(
+                    field,
+                    format!(
+                        "variant name {:?} must be a plain folder name (it names traces/NAME/)",
+                        v.name
+                    ),
+                ));
+            }
+            if names.contains(&v.name.as_str()) || v.name == "pd" {
+                return Err(CheckError::at(
+                    field,
+                    format!(
+                        "variant name {:?} is used twice (\"ilc\" and \"pd\" are taken)",
+                        v.name
+                    ),
+                ));
+            }
+            names.push(&v.name);
+        }
+        Ok(())
+    }
+
+    /// `initial_q` against the robot's `dof` coordinates.
+    pub fn check_initial_q(&self, dof: usize) -> Result<(), CheckError> {
+        match &self.initial_q {
+            Some(q) if q.len() != dof => Err(CheckError::at(
+                "initial_q",
+                format!(
+                    "initial_q has {} values, the robot has {dof} coordinates",
+                    q.len()
+                ),
+            )),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// The true plant: its own robot (or the learning model's), scaled, plus what the learning
@@ -75,6 +210,34 @@ pub struct PlantSpec {
     /// Seed of the random draws.
     #[serde(default)]
     pub seed: u64,
+}
+
+impl PlantSpec {
+    /// The noise levels against the robot's output (`outputs` components) and the initial
+    /// error against the plant's `dof` coordinates.
+    pub fn check(&self, outputs: usize, dof: usize) -> Result<(), CheckError> {
+        let noise = &self.measurement_noise;
+        noise
+            .check("plant.measurement_noise", outputs)
+            .map_err(at("measurement_noise"))?;
+        let levels = "plant noise levels must be >= 0";
+        if (0..outputs).any(|i| noise.component(i) < 0.0) {
+            return Err(CheckError::at("measurement_noise", levels));
+        }
+        if self.actuator_noise < 0.0 {
+            return Err(CheckError::at("actuator_noise", levels));
+        }
+        if self.initial_error.len() > dof {
+            return Err(CheckError::at(
+                "initial_error",
+                format!(
+                    "plant.initial_error has {} values, the plant has {dof} coordinates",
+                    self.initial_error.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Multiplicative errors of the true plant (every factor > 0, default 1).
@@ -181,6 +344,98 @@ pub enum ReferenceSpec {
         /// s.
         duration: f64,
     },
+}
+
+impl ReferenceSpec {
+    /// How long the reference lasts (s).
+    pub fn duration(&self) -> f64 {
+        match self {
+            ReferenceSpec::MinimumJerk { duration, .. }
+            | ReferenceSpec::Waypoints { duration, .. }
+            | ReferenceSpec::Constant { duration, .. }
+            | ReferenceSpec::Lissajous { duration, .. } => *duration,
+        }
+    }
+
+    /// Its points against the robot's output (`outputs` components), its duration, and a
+    /// Lissajous reference's ramp and values.
+    pub fn check(&self, outputs: usize) -> Result<(), CheckError> {
+        let vectors = self.vectors();
+        if let Some((field, v)) = vectors.iter().find(|(_, v)| v.len() != outputs) {
+            return Err(CheckError::at(
+                field,
+                format!(
+                    "reference points have {} values, the robot's output has {outputs}",
+                    v.len()
+                ),
+            ));
+        }
+        if let ReferenceSpec::Waypoints { points, .. } = self
+            && points.len() < 2
+        {
+            return Err(CheckError::at(
+                "points",
+                "a Waypoints reference needs at least two points",
+            ));
+        }
+        let duration = self.duration();
+        if !(duration > 0.0 && duration.is_finite()) {
+            return Err(CheckError::at(
+                "duration",
+                format!("reference duration must be > 0 (got {duration})"),
+            ));
+        }
+        if let ReferenceSpec::Lissajous { ramp, .. } = self {
+            if !(*ramp > 0.0 && *ramp <= duration) {
+                return Err(CheckError::at(
+                    "ramp",
+                    format!("a Lissajous reference's ramp must be in (0, duration] (got {ramp})"),
+                ));
+            }
+            if let Some((field, _)) = vectors
+                .iter()
+                .find(|(_, v)| v.iter().any(|x| !x.is_finite()))
+            {
+                return Err(CheckError::at(
+                    field,
+                    "a Lissajous reference's values must be finite",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Its vectors, each with its field's path.
+    fn vectors(&self) -> Vec<(String, &[f64])> {
+        fn named<'a>(fields: &[(&str, &'a Vec<f64>)]) -> Vec<(String, &'a [f64])> {
+            (fields.iter())
+                .map(|(f, v)| (f.to_string(), v.as_slice()))
+                .collect()
+        }
+        match self {
+            ReferenceSpec::MinimumJerk { from, to, .. } => named(&[("from", from), ("to", to)]),
+            ReferenceSpec::Waypoints { points, .. } => (points.iter().enumerate())
+                .map(|(i, p)| (format!("points[{i}]"), p.as_slice()))
+                .collect(),
+            ReferenceSpec::Constant { from, value, .. } => {
+                named(&[("from", from), ("value", value)])
+            }
+            ReferenceSpec::Lissajous {
+                start,
+                centre,
+                amplitude,
+                frequency,
+                phase,
+                ..
+            } => named(&[
+                ("start", start),
+                ("centre", centre),
+                ("amplitude", amplitude),
+                ("frequency", frequency),
+                ("phase", phase),
+            ]),
+        }
+    }
 }
 
 /// Learning gain keyword.
@@ -367,6 +622,48 @@ pub const DEFAULT_PRETENSION: f64 = 1.0;
 /// Default tendon tension bounds (N).
 pub const DEFAULT_TENSION_LIMITS: (f64, f64) = (0.1, 100.0);
 
+impl ControllerSpec {
+    /// The law against the sizes of the output (`outputs`) and the controller input
+    /// (`controls`); `initial_guess: Baseline` needs the scenario's `baseline`.
+    pub fn check(
+        &self,
+        outputs: usize,
+        controls: usize,
+        has_baseline: bool,
+    ) -> Result<(), CheckError> {
+        check_damping(self.inverse_damping)?;
+        if matches!(self.initial_guess, GuessSpec::Baseline) && !has_baseline {
+            return Err(no_baseline("the controller"));
+        }
+        self.kp.check("controller kp", outputs).map_err(at("kp"))?;
+        self.kv.check("controller kv", outputs).map_err(at("kv"))?;
+        self.gain
+            .check("controller gain", outputs, controls)
+            .map_err(at("gain"))
+    }
+}
+
+/// `inverse_damping` finite and >= 0, if given.
+fn check_damping(damping: Option<f64>) -> Result<(), CheckError> {
+    match damping {
+        Some(d) if !(d.is_finite() && d >= 0.0) => Err(CheckError::at(
+            "inverse_damping",
+            format!("inverse_damping must be finite and >= 0 (got {d})"),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// `initial_guess: Baseline` in a scenario without a baseline.
+fn no_baseline(whom: &str) -> CheckError {
+    CheckError::at(
+        "initial_guess",
+        format!(
+            "{whom} has initial_guess: Baseline, but the scenario has no baseline (add `baseline: (kp: …, kv: …)`: the PD trial whose input it starts from)"
+        ),
+    )
+}
+
 /// A per-output value as written: `10.0`, or `[10.0, 10.0, 500.0]` (one per output component).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(untagged)]
@@ -460,6 +757,34 @@ pub struct VariantSpec {
     pub inverse_damping: Option<f64>,
 }
 
+impl VariantSpec {
+    /// The fields it changes, as [`ControllerSpec::check`] checks them (its name is checked
+    /// with the others', [`ScenarioSpec::check_variant_names`]).
+    pub fn check(
+        &self,
+        outputs: usize,
+        controls: usize,
+        has_baseline: bool,
+    ) -> Result<(), CheckError> {
+        let who = format!("variant {:?}", self.name);
+        check_damping(self.inverse_damping)?;
+        if matches!(self.initial_guess, Some(GuessSpec::Baseline)) && !has_baseline {
+            return Err(no_baseline(&who));
+        }
+        if let Some(g) = &self.gain {
+            g.check(&format!("{who} gain"), outputs, controls)
+                .map_err(at("gain"))?;
+        }
+        if let Some(kp) = &self.kp {
+            kp.check(&format!("{who} kp"), outputs).map_err(at("kp"))?;
+        }
+        if let Some(kv) = &self.kv {
+            kv.check(&format!("{who} kv"), outputs).map_err(at("kv"))?;
+        }
+        Ok(())
+    }
+}
+
 /// Stopping rule (defaults in `docs/scenarios.md`, "Controller defaults").
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -482,6 +807,19 @@ impl Default for StopSpec {
             measure: None,
             max_iterations: default_max_iterations(),
         }
+    }
+}
+
+impl StopSpec {
+    /// At least one trial.
+    pub fn check(&self) -> Result<(), CheckError> {
+        if self.max_iterations == 0 {
+            return Err(CheckError::at(
+                "max_iterations",
+                "stop.max_iterations must be at least 1",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -574,6 +912,40 @@ impl Default for SimulationSpec {
     }
 }
 
+impl SimulationSpec {
+    /// The sample period against the reference's `duration` (s), the tolerances and the
+    /// fixed step.
+    pub fn check(&self, duration: f64) -> Result<(), CheckError> {
+        if !(self.sample_period > 0.0 && self.sample_period < duration) {
+            return Err(CheckError::at(
+                "sample_period",
+                format!(
+                    "sample_period must be in (0, duration) (got {})",
+                    self.sample_period
+                ),
+            ));
+        }
+        if !(self.rtol > 0.0 && self.atol > 0.0) {
+            return Err(CheckError::at(
+                if self.rtol > 0.0 { "atol" } else { "rtol" },
+                format!(
+                    "simulation tolerances must be > 0 (got rtol {}, atol {})",
+                    self.rtol, self.atol
+                ),
+            ));
+        }
+        if let MethodSpec::Rk4 { dt } = self.method
+            && !(dt > 0.0 && dt <= self.sample_period)
+        {
+            return Err(CheckError::at(
+                "method.dt",
+                format!("Rk4 step dt must be in (0, sample_period] (got {dt})"),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Why a scenario could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
@@ -598,14 +970,50 @@ pub enum ScenarioError {
         /// What is wrong.
         message: String,
     },
+    /// The contents are inconsistent at a field the file writes (`file:line:column`, as the
+    /// parser's errors).
+    #[error("{path}:{line}:{column}: {message}")]
+    InvalidAt {
+        /// Scenario file.
+        path: PathBuf,
+        /// Line of the field (1-based).
+        line: usize,
+        /// Column of the field (1-based).
+        column: usize,
+        /// What is wrong.
+        message: String,
+    },
 }
 
-/// Reads a scenario file into its spec (robots are not loaded: see `softilc-experiment`).
+impl ScenarioError {
+    /// A failed check of the scenario read from `path`: at its field when `spans` knows where
+    /// the field is written, else at the file.
+    pub fn invalid(path: &Path, spans: &FieldSpans, error: CheckError) -> ScenarioError {
+        let path = path.to_owned();
+        match error.field.as_deref().and_then(|f| spans.get(f)) {
+            Some(at) => ScenarioError::InvalidAt {
+                path,
+                line: at.line,
+                column: at.column,
+                message: error.message,
+            },
+            None => ScenarioError::Invalid {
+                path,
+                message: error.message,
+            },
+        }
+    }
+}
+
+/// Reads a scenario file into its spec, with where its fields are (robots are not loaded:
+/// see `softilc-experiment`).
 pub fn read_scenario_spec(path: &Path) -> Result<ScenarioSpec, RobotFileError> {
-    read_ron(path)
+    parse_scenario_spec(&read_text(path)?, path)
 }
 
-/// Parses a scenario file's text, as if read from `path`.
+/// Parses a scenario file's text, as if read from `path`, with where its fields are.
 pub fn parse_scenario_spec(text: &str, path: &Path) -> Result<ScenarioSpec, RobotFileError> {
-    crate::robot::parse_ron(text, path)
+    let mut spec: ScenarioSpec = parse_ron(text, path)?;
+    spec.spans = FieldSpans::of_ron(text);
+    Ok(spec)
 }

@@ -350,6 +350,10 @@ pub fn apply_override(
             ));
         }
     }
+    // The file no longer holds the value: an error about it must not point there.
+    if field != "law" {
+        spec.spans.forget(field);
+    }
     Ok(())
 }
 
@@ -369,26 +373,37 @@ fn apply_law(spec: &mut ScenarioSpec, name: &str) -> Result<(), String> {
         ));
     };
     let c = &mut spec.controller;
+    let mut changed = Vec::new();
     if let Some(g) = v.gain {
         c.gain = g;
+        changed.push("gain");
     }
     if let Some(kp) = v.kp {
         c.kp = kp;
+        changed.push("kp");
     }
     if let Some(kv) = v.kv {
         c.kv = kv;
+        changed.push("kv");
     }
     if let Some(w) = v.acceleration_weight {
         c.acceleration_weight = w;
+        changed.push("acceleration_weight");
     }
     if v.feedback_terms.is_some() {
         c.feedback_terms = v.feedback_terms;
+        changed.push("feedback_terms");
     }
     if let Some(g) = v.initial_guess {
         c.initial_guess = g;
+        changed.push("initial_guess");
     }
     if v.inverse_damping.is_some() {
         c.inverse_damping = v.inverse_damping;
+        changed.push("inverse_damping");
+    }
+    for field in changed {
+        spec.spans.forget(&format!("controller.{field}"));
     }
     Ok(())
 }
@@ -434,6 +449,9 @@ pub fn cell_spec(
     spec.variants.clear();
     spec.baseline = None;
     spec.speed_series.clear();
+    for field in ["variants", "baseline", "speed_series"] {
+        spec.spans.forget(field);
+    }
     Ok(spec)
 }
 
@@ -511,5 +529,43 @@ pub fn grid(axes: &[AxisSpec]) -> Result<Vec<(String, Overrides, Vec<usize>)>, S
             }
             index[k] = 0;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::parse_scenario_spec;
+    use std::path::Path;
+
+    #[test]
+    fn an_override_forgets_where_the_file_had_the_field() {
+        let text = "Scenario(\n  name: \"s\",\n  robot: \"r.ron\",\n  plant: (scale: (kappa: 0.5), seed: 2),\n  reference: Constant(from: [0.0], value: [1.0], duration: 1.0),\n  controller: (kp: 1.0, kv: 0.5),\n  variants: [(name: \"v\", kv: 2.0)],\n)";
+        let mut spec = parse_scenario_spec(text, Path::new("s.ron")).expect("parses");
+        for field in [
+            "controller.kp",
+            "controller.kv",
+            "plant.scale",
+            "plant.seed",
+        ] {
+            assert!(spec.spans.get(field).is_some(), "{field}");
+        }
+        apply_override(&mut spec, "plant.scale.mass", &SweepValue::Number(2.0)).expect("mass");
+        apply_override(&mut spec, "law", &SweepValue::Name("v".into())).expect("law");
+        assert!(
+            spec.spans.get("plant.scale").is_none(),
+            "holds the changed factor"
+        );
+        assert!(spec.spans.get("plant.scale.kappa").is_some(), "unchanged");
+        assert!(
+            spec.spans.get("controller.kv").is_none(),
+            "the variant's kv"
+        );
+        assert!(spec.spans.get("controller.kp").is_some(), "unchanged");
+        // A failed override changes nothing, its span included.
+        assert!(apply_override(&mut spec, "plant.seed", &SweepValue::Number(-1.0)).is_err());
+        assert!(spec.spans.get("plant.seed").is_some());
+        let cell = cell_spec(&spec, &Overrides::default(), &Overrides::default()).expect("cell");
+        assert!(cell.spans.get("variants[0].kv").is_none());
     }
 }

@@ -487,8 +487,11 @@ fn a_baseline_guess_without_a_baseline_is_an_error() {
     let err = softilc::load_scenario(&baseline_guess_scenario(&dir, "Baseline", false, ""))
         .expect_err("no baseline to start from")
         .to_string();
-    assert!(err.contains("guess.ron"), "{err}");
-    assert!(err.contains("line 5"), "names the controller's line: {err}");
+    // file:line:column of the controller's `initial_guess`, as the parser's errors.
+    assert!(
+        err.contains("guess.ron:5:35: the controller has"),
+        "names the controller's line and column: {err}"
+    );
     assert!(err.contains("initial_guess: Baseline"), "{err}");
     assert!(err.contains("no baseline"), "{err}");
     let err = softilc::load_scenario(&baseline_guess_scenario(
@@ -499,7 +502,10 @@ fn a_baseline_guess_without_a_baseline_is_an_error() {
     ))
     .expect_err("a variant with no baseline to start from")
     .to_string();
-    assert!(err.contains("variant \"from-pd\""), "{err}");
+    assert!(
+        err.contains("guess.ron:8:32: variant \"from-pd\" has"),
+        "names the variant's field: {err}"
+    );
     assert!(err.contains("no baseline"), "{err}");
     // With a baseline both load.
     softilc::load_scenario(&baseline_guess_scenario(

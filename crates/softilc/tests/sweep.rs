@@ -371,6 +371,41 @@ fn bad_overrides_fail_before_anything_runs_and_name_the_file_and_field() {
 }
 
 #[test]
+fn a_cell_error_about_an_overridden_field_names_no_line_of_the_scenario() {
+    let dir = temp_dir("cell-location");
+    let robot = repo().join("scenarios/robots/rig-delta-pcc.ron");
+    // The base file's noise (line 5) is valid; the cell's two values are not.
+    let base = format!(
+        "Scenario(\n  name: \"noisy\",\n  robot: {robot:?},\n  reference: MinimumJerk(from: [-0.05, 0.01, 0.0], to: [0.15, 0.2, -5e-3], duration: 2.0),\n  plant: (measurement_noise: 0.001),\n  controller: (kp: 15.0, kv: 0.5, initial_guess: Zero),\n)\n"
+    );
+    let scenario = write(&dir, "noisy", &base);
+    load_scenario(&scenario).expect("the base scenario loads");
+    let sweep = write(
+        &dir,
+        "cell",
+        &format!(
+            r#"Sweep(name: "cell", scenarios: [{scenario:?}], axes: [(field: "plant.measurement_noise", values: [[0.1, 0.1]])])"#
+        ),
+    );
+    let err = load_sweep(&sweep)
+        .map(|_| ())
+        .expect_err("2 of 3")
+        .to_string();
+    assert!(
+        err.contains("plant.measurement_noise = 0.1,0.1")
+            && err.contains("noisy.ron: plant.measurement_noise has 2 entries"),
+        "names the override and the scenario, at no line: {err}"
+    );
+    // The same value in the scenario file itself is located.
+    let file = write(&dir, "located", &base.replace("0.001", "[0.1, 0.1]"));
+    let err = load_scenario(&file).expect_err("2 of 3").to_string();
+    assert!(
+        err.contains("located.ron:5:11: plant.measurement_noise"),
+        "{err}"
+    );
+}
+
+#[test]
 fn the_sweep_file_itself_is_checked() {
     let dir = temp_dir("file");
     let track = scenario("track");

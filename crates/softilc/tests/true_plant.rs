@@ -273,9 +273,7 @@ fn bad_plant_specs_name_the_file_the_line_and_the_field() {
         ),
     );
     assert!(
-        err.contains("three.ron")
-            && err.contains("line 5")
-            && err.contains("plant.robot")
+        err.contains("three.ron:5:9: plant.robot")
             && err.contains("3 actuators")
             && err.contains("4"),
         "{err}"
@@ -300,7 +298,7 @@ fn bad_plant_specs_name_the_file_the_line_and_the_field() {
         &short_track("noise", "measurement_noise: [0.005, 0.005]", DEFAULT_LAW),
     );
     assert!(
-        err.contains("line 4") && err.contains("plant.measurement_noise") && err.contains("3"),
+        err.contains("noise.ron:4:13: plant.measurement_noise has 2 entries") && err.contains("3"),
         "{err}"
     );
     let err = load_error(
