@@ -1,6 +1,7 @@
 //! softilc's reports, drawn from the summaries and traces a run wrote and nothing else (no
 //! learning, no simulation): the figures (PNG and SVG through plotters, text from an embedded
-//! font), a sweep's table and heat maps, a run's self-contained page and the results page.
+//! font), a sweep's table and heat maps, a run's self-contained page, the results page and
+//! `docs/results.md` (read from the summaries as the `softilc-files` types).
 //!
 //! ```
 //! use softilc_report::figures::{RmsSeries, rms_figure};
@@ -15,11 +16,13 @@
 
 pub mod figures;
 mod page;
+mod results_md;
 mod results_page;
 mod run_figures;
 mod sweep_table;
 
 pub use page::{render as render_page, write_or_warn as write_page_or_warn};
+pub use results_md::results_markdown;
 pub use results_page::write_results_index;
 pub use run_figures::{draw_rms_figure, draw_run_figures};
 pub use sweep_table::write_sweep_report;

@@ -66,6 +66,19 @@ enum Command {
         #[arg(default_value = "out")]
         out: PathBuf,
     },
+    /// Write docs/results.md from the runs' and the shipped sweeps' summary.json under OUT:
+    /// every run, the paper's claims checked, the speed series and the sweeps' tables.
+    Results {
+        /// The output folder the runs and sweeps were written to.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// The scenarios folder whose runs to report.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// The Markdown file to write, e.g. docs/results.md.
+        #[arg(long)]
+        markdown: PathBuf,
+    },
     /// Evaluate the model of a robot at one state: M, C, G, K, D, A, tip pose and Jacobian, energies.
     Model {
         /// Robot file (RON), e.g. scenarios/robots/two-pcc-upright.ron.
@@ -387,6 +400,15 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let page = softilc::write_results_index(&markdown, &scenarios, &out)?;
             eprintln!("wrote {}", page.display());
+        }
+        Command::Results {
+            out,
+            scenarios,
+            markdown,
+        } => {
+            let text = softilc_report::results_markdown(&out, &scenarios)?;
+            softilc_files::write_atomically(&markdown, text.as_bytes())?;
+            eprintln!("wrote {}", markdown.display());
         }
         Command::Model {
             robot,

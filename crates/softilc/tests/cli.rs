@@ -312,3 +312,23 @@ fn index_renders_the_results_and_links_every_run_page() {
     assert!(stderr.contains("no-such-results.md"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn results_without_runs_fails_naming_the_missing_summary() {
+    let dir = std::env::temp_dir().join(format!("softilc-cli-results-{}", std::process::id()));
+    let markdown = dir.join("results.md");
+    let out = softilc()
+        .args(["results", "--out"])
+        .arg(dir.join("no-runs"))
+        .arg("--markdown")
+        .arg(&markdown)
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("summary.json is missing: run `cargo xtask experiment all` first"),
+        "{stderr}"
+    );
+    assert!(!markdown.exists(), "nothing written on an error");
+}

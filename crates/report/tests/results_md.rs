@@ -1,0 +1,171 @@
+//! `results_markdown` over a tiny hand-written `out/` folder: the rows it should make, and a
+//! renamed field an error naming the file.
+
+use anyhow::Result;
+use softilc_report::results_markdown;
+use std::path::{Path, PathBuf};
+
+/// One iteration of a run's `per_iteration`, every field the schema requires.
+fn iteration(j: usize, rms: f64) -> String {
+    format!(
+        r#"{{"iteration": {j}, "rms": {rms}, "max_error": {rms}, "final_error": {rms},
+            "lambda_norm": {rms}, "sigma": null, "sigma_true_plant": null,
+            "saturated_samples": 0, "predicted_rms": null, "rejected": false,
+            "shortfall_max": 0.0, "shortfall_rms": 0.0, "shortfall_max_component": []}}"#
+    )
+}
+
+/// A run's `summary.json`: the "ilc" controller with these RMS per iteration, a PD baseline.
+fn run_summary(name: &str, rms: &[f64], converged: bool, pd: f64) -> String {
+    let iterations: Vec<String> = rms
+        .iter()
+        .enumerate()
+        .map(|(j, &r)| iteration(j, r))
+        .collect();
+    format!(
+        r#"{{"scenario": "{name}", "description": "", "complete": true, "rig": null, "pd_error": null,
+            "pd_baseline": {{"kp": 10.0, "kv": 0.5, "rms": {pd}, "max_error": {pd}, "final_error": {pd}}},
+            "runs": [{{"controller": "ilc", "initial_guess": "ModelBased", "law": "default",
+                       "converged": {converged}, "iterations": {}, "error": null, "out_of_reach": null,
+                       "per_iteration": [{}]}}]}}"#,
+        rms.len(),
+        iterations.join(", ")
+    )
+}
+
+/// A converged sweep cell of `scenario`, `cell`, with these overrides.
+fn cell(scenario: &str, cell: &str, overrides: &str, j: usize, rms: f64) -> String {
+    format!(
+        r#"{{"scenario": "{scenario}", "cell": "{cell}", "index": [0], "folder": "cells/x",
+            "overrides": {overrides}, "done": true, "converged": true, "iterations": {},
+            "iterations_to_tolerance": {j}, "final_rms": {rms}, "final_error": {rms},
+            "error": null, "seconds": 1.0}}"#,
+        j + 1
+    )
+}
+
+/// A finished sweep's `summary.json`.
+fn sweep_summary(name: &str, axes: &str, cells: &[String]) -> String {
+    format!(
+        r#"{{"sweep": "{name}", "description": "", "file": "", "measure": "FinalRms", "set": {{}},
+            "axes": {axes}, "cases": [], "scenarios": [], "cells": [{}],
+            "complete": true, "jobs": 2, "wall_time": 3.31}}"#,
+        cells.join(", ")
+    )
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    Ok(std::fs::write(path, text)?)
+}
+
+/// A fresh folder with `scenarios/` (track, disturbance hit at j = 1 and 3) and `out/`.
+fn fake_tree(test: &str) -> Result<PathBuf> {
+    let root =
+        std::env::temp_dir().join(format!("softilc-results-md-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let scenarios = root.join("scenarios");
+    let out = root.join("out");
+    write(
+        &scenarios.join("disturbance.ron"),
+        r#"Scenario(
+    name: "disturbance",
+    robot: "robots/rig-delta-pcc.ron",
+    reference: MinimumJerk(from: [0.0, 0.0, 0.0], to: [0.1, 0.0, 0.0], duration: 1.0),
+    plant: (hits: [(iterations: [3, 1], start: 0.2, end: 0.4, force: (-20.0, 0.0, 0.0))]),
+)"#,
+    )?;
+    // Only its name counts: the report does not read the other scenario files.
+    write(&scenarios.join("track.ron"), "Scenario(name: \"track\")")?;
+    write(
+        &out.join("track/summary.json"),
+        &run_summary("track", &[0.1, 0.02, 0.004], true, 0.2),
+    )?;
+    write(
+        &out.join("disturbance/summary.json"),
+        &run_summary(
+            "disturbance",
+            &[0.02, 0.03, 0.008, 0.03, 0.006, 0.004],
+            true,
+            0.3,
+        ),
+    )?;
+    let nominal = [cell("track", "nominal", "{}", 2, 0.0041)];
+    write(
+        &out.join("sweep-robustness/summary.json"),
+        &sweep_summary("robustness", "[]", &nominal),
+    )?;
+    write(
+        &out.join("sweep-laws/summary.json"),
+        &sweep_summary("laws", "[]", &nominal),
+    )?;
+    let gains = [
+        cell(
+            "track",
+            "a",
+            r#"{"controller.kp": 5.0, "controller.kv": 0.5}"#,
+            3,
+            0.0042,
+        ),
+        cell(
+            "track",
+            "b",
+            r#"{"controller.kp": 10.0, "controller.kv": 0.5}"#,
+            2,
+            0.0031,
+        ),
+    ];
+    let axes = r#"[{"field": "controller.kp", "values": [5.0, 10.0]},
+                   {"field": "controller.kv", "values": [0.5]}]"#;
+    write(
+        &out.join("sweep-track-gains/summary.json"),
+        &sweep_summary("track-gains", axes, &gains),
+    )?;
+    Ok(root)
+}
+
+#[test]
+fn a_tiny_out_folder_makes_the_expected_rows() -> Result<()> {
+    let root = fake_tree("rows")?;
+    let text = results_markdown(&root.join("out"), &root.join("scenarios"))?;
+    let expected = [
+        "| track | ilc | yes | 3 | 0.1000 | 0.0040 | 0.2000 |",
+        "| disturbance | ilc | yes | 6 | 0.0200 | 0.0040 | 0.3000 |",
+        "| the controller converges on every case | yes | default ILC meets its tolerance on 2 of 2 scenarios |",
+        // The hit iterations are the scenario file's (1 and 3), not the shipped 2 and 4.
+        "| the hits at j = 1 and 3 show, and are recovered | yes | RMS j = 0: 0.0200, 1: 0.0300 (hit), 2: 0.0080, 3: 0.0300 (hit), 4: 0.0060; final 0.0040 after 6 iterations |",
+        "| the 200 g load is learned | no | Track with load — → — (0 its) vs without 0.0040 |",
+        "| … more so at higher speed | not measured |",
+        "| scenario | nominal |",
+        "| track | ✓ j = 2, 0.0041 |",
+        "| **converged** | 1 of 1 |",
+        "1 cells in 3.3 s on 2 parallel jobs.",
+        "| controller.kp ↓ controller.kv → | 0.5 |",
+        "| 5.0 | ✓ j = 3, 0.0042 |",
+        "| 10.0 | ✓ j = 2, 0.0031 |",
+    ];
+    for row in expected {
+        assert!(text.contains(row), "missing {row:?} in:\n{text}");
+    }
+    std::fs::remove_dir_all(&root)?;
+    Ok(())
+}
+
+#[test]
+fn a_renamed_field_is_an_error_naming_the_file() -> Result<()> {
+    let root = fake_tree("renamed")?;
+    let path = root.join("out/track/summary.json");
+    let text = std::fs::read_to_string(&path)?.replace("\"per_iteration\"", "\"per_iter\"");
+    std::fs::write(&path, text)?;
+    let error = results_markdown(&root.join("out"), &root.join("scenarios"))
+        .expect_err("a summary without per_iteration must not be read as one without iterations");
+    let message = format!("{error:#}");
+    assert!(
+        message.contains(&path.display().to_string()) && message.contains("per_iteration"),
+        "{message}"
+    );
+    std::fs::remove_dir_all(&root)?;
+    Ok(())
+}
