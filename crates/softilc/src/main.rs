@@ -378,6 +378,7 @@ fn run(cli: Cli) -> Result<()> {
             let text = softilc_report::results_markdown(&out, &scenarios)?;
             softilc_files::write_atomically(&markdown, text.as_bytes())?;
             eprintln!("wrote {}", markdown.display());
+            Ok(())
         }
         Command::Model {
             robot,
