@@ -1,10 +1,13 @@
 //! Algorithm 1: trial, measure, update, until the error is small enough or the budget is spent.
 
-use crate::law::{LawError, LearningLaw, LearningModel};
+use crate::error::LawError;
+use crate::law::{LearningLaw, Update};
 use crate::metrics::{ErrorMetrics, error_metrics, tracking_error};
+use crate::model::LearningModel;
 use crate::plant::{PdGains, Plant, PlantError, Shortfall, TrialData};
 use crate::qfilter::QFilter;
 use crate::reference::Reference;
+use crate::trial_domain::q_norm_squared;
 use nalgebra::DVector;
 
 /// When Algorithm 1 stops (the paper's "or j ≥ max_iter" is read as "and j < max_iter").
@@ -166,26 +169,7 @@ impl Learner {
             let update = if last {
                 None
             } else {
-                let (law, base_input, base_trial) = match &safeguard {
-                    Some(g) => {
-                        let (_, u, t) = g.best.as_ref().expect("judged at least once");
-                        let mut law = self.law.clone();
-                        law.gain = law.gain.cautious(g.caution);
-                        (std::borrow::Cow::Owned(law), u.as_slice(), t)
-                    }
-                    None => (
-                        std::borrow::Cow::Borrowed(&self.law),
-                        input.as_slice(),
-                        &trial,
-                    ),
-                };
-                let u = law.update(
-                    &self.model,
-                    &self.reference,
-                    base_input,
-                    base_trial,
-                    self.inertia_bound,
-                );
+                let u = self.next_update(safeguard.as_ref(), &input, &trial);
                 Some(u.map_err(|source| LearnError::Law {
                     iteration: j,
                     source,
@@ -237,12 +221,38 @@ impl Learner {
             final_input,
         })
     }
+
+    /// The update after trial j (`input`, `trial`); under the trust region from the best trial
+    /// so far, with the law made as cautious as it says.
+    fn next_update(
+        &self,
+        safeguard: Option<&Safeguard>,
+        input: &[DVector<f64>],
+        trial: &TrialData,
+    ) -> Result<Update, LawError> {
+        match safeguard {
+            Some(g) => {
+                let (_, u, t) = g.best.as_ref().expect("judged at least once");
+                let mut law = self.law.clone();
+                law.gain = law.gain.cautious(g.caution);
+                law.update(&self.model, &self.reference, u, t, self.inertia_bound)
+            }
+            None => self.law.update(
+                &self.model,
+                &self.reference,
+                input,
+                trial,
+                self.inertia_bound,
+            ),
+        }
+    }
 }
 
 /// The trust region of the trial-domain laws (Levenberg–Marquardt on the trial): a trial whose
-/// `‖ε‖²_Q` (the error in the chart the law weighs) is above the best so far is rejected (the next update starts again from the best
-/// trial, `caution` × 4); an accepted trial that achieved at least 3/4 of the predicted decrease
-/// halves `caution` (not below 1), one that achieved less than 1/4 doubles it.
+/// `‖ε‖²_Q` (the error in the chart the law weighs) is above the best so far is rejected (the
+/// next update starts again from the best trial, `caution` × 4); an accepted trial that
+/// achieved at least 3/4 of the predicted decrease halves `caution` (not below 1), one that
+/// achieved less than 1/4 doubles it.
 #[derive(Debug)]
 struct Safeguard {
     weights: DVector<f64>,
@@ -256,7 +266,7 @@ struct Safeguard {
 
 impl Safeguard {
     fn q_norm2(&self, error: &[DVector<f64>]) -> f64 {
-        crate::trial_domain::q_norm_squared(&self.weights, error)
+        q_norm_squared(&self.weights, error)
     }
 
     /// Whether the trial is accepted (it becomes the best).

@@ -1,17 +1,15 @@
-//! Learning on the whole trial: the learning model linearised along a recorded trial, and the
-//! two laws built on it, norm-optimal ILC (Amann, Owens and Rogers 1996) solved by a backward
-//! Riccati sweep and a forward pass, and the gradient (adjoint) law.
+//! Learning on the whole trial: the learning model linearised along a recorded trial (built by
+//! `LearningModel::linearise`), and the two laws built on it, norm-optimal ILC (Amann, Owens
+//! and Rogers 1996) solved by a backward Riccati sweep and a forward pass, and the gradient
+//! (adjoint) law.
 //!
 //! The linear model is `δx_{k+1} = Φ_k δx_k + Γ⁰_k δu_k + Γ¹_k δu_{k+1}`, `δy_k = C_k δx_k`,
 //! `δx_0 = 0`, with `x = (q, q̇)`: the learning model's dynamics frozen at sample k and
 //! discretised exactly for the input the plant applies between samples (linear interpolation on
 //! the twin: `Γ¹ ≠ 0`; sample-and-hold: `Γ¹ = 0`). docs/learning.md, "Norm-optimal ILC".
 
-use crate::law::{LawError, LearningModel};
-use crate::plant::TrialData;
-use dynamics::{Data, forward_dynamics};
+use crate::error::LawError;
 use nalgebra::{DMatrix, DVector};
-use num_dual::Dual64;
 
 /// How the plant applies the controller input between two samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -272,200 +270,15 @@ impl TrialLinearisation {
     }
 }
 
-/// Samples between two evaluations of `F`, linearly interpolated in between: `F` changes by
-/// a few % over 60 ms on the shipped motions (interpolation error ≪ the O(T) of the frozen
-/// discretisation), and its dual passes are the cost of an update (docs/learning.md).
-const JACOBIAN_STRIDE: usize = 6;
-
 /// Power iterations for `λ_max(GᵀQG)`: the estimate approaches from below, so 30 steps leave
 /// `step < 2` safely monotone for the step sizes shipped (≤ 1).
 const POWER_ITERATIONS: usize = 30;
-
-impl LearningModel {
-    /// The learning model linearised along recorded trial `trial` driven by `input` (the
-    /// feedforward of that trial): Jacobians of forward dynamics by dual numbers at every
-    /// sample, discretised exactly (matrix exponential) for `hold` over each period.
-    pub fn linearise(
-        &self,
-        time: &[f64],
-        trial: &TrialData,
-        input: &[DVector<f64>],
-        hold: InputHold,
-    ) -> Result<TrialLinearisation, LawError> {
-        let samples = time.len();
-        if trial.q.len() != samples || input.len() != samples {
-            return Err(LawError::Shape(format!(
-                "{samples} sample times, {} recorded states and {} inputs",
-                trial.q.len(),
-                input.len()
-            )));
-        }
-        let model = &self.model;
-        let (n, p) = (model.dof(), self.controls());
-        let s = 2 * n;
-        let mut data = Data::<f64>::new(model);
-        let mut dual = Data::<Dual64>::new(model);
-        let mut lin = TrialLinearisation {
-            phi: Vec::with_capacity(samples.saturating_sub(1)),
-            gamma_now: Vec::with_capacity(samples.saturating_sub(1)),
-            gamma_next: Vec::with_capacity(samples.saturating_sub(1)),
-            c: Vec::with_capacity(samples),
-        };
-        let chain = model.chain();
-        let dynamics_error = |k: usize| {
-            move |source| LawError::Dynamics {
-                sample: k,
-                time: time[k],
-                source,
-            }
-        };
-        // F at the knots 0, STRIDE, 2·STRIDE, …, N − 2, linear in between.
-        let last = samples.saturating_sub(2);
-        type Knot = (usize, DMatrix<f64>);
-        let mut knots: Option<(Knot, Knot)> = None;
-        for k in 0..samples {
-            let q = self.away_from_singularity(trial.q[k].as_slice());
-            let mut c = DMatrix::zeros(self.output.dim(chain), s);
-            c.view_mut((0, 0), (c.nrows(), n))
-                .copy_from(&self.output.jacobian(chain, &q));
-            lin.c.push(c);
-            if k + 1 == samples {
-                break;
-            }
-            // G exactly at every sample (interpolating it costs 0.3 % of a step's effect on
-            // 2PCC, against second-order agreement this way: tests/norm_optimal.rs).
-            let (tensions, active) = self.actuator_inputs(&input[k]);
-            let qdot = trial.qdot[k].as_slice();
-            forward_dynamics(model, &mut data, &q, qdot, tensions.as_slice(), None)
-                .map_err(dynamics_error(k))?;
-            let chol = data
-                .mass_matrix
-                .clone()
-                .cholesky()
-                .ok_or(LawError::Singular {
-                    sample: k,
-                    what: "M",
-                })?;
-            // ∂u/∂v with the rows of clamped actuators zero (they do not respond).
-            let du_dv = DMatrix::from_fn(self.input_gain.nrows(), p, |i, j| {
-                if active[i] {
-                    self.input_gain[(i, j)]
-                } else {
-                    0.0
-                }
-            });
-            // Move the window [a, b] of knots forward once k leaves it (b becomes the new a).
-            if knots.as_ref().is_none_or(|(_, (b, _))| k > *b) {
-                let (a, fa) = match knots.take() {
-                    Some((_, previous)) => previous,
-                    None => (
-                        0,
-                        self.state_jacobian(&mut dual, trial, input, 0, dynamics_error(0))?,
-                    ),
-                };
-                let b = (a + JACOBIAN_STRIDE).min(last);
-                let fb = if b == a {
-                    fa.clone()
-                } else {
-                    self.state_jacobian(&mut dual, trial, input, b, dynamics_error(b))?
-                };
-                knots = Some(((a, fa), (b, fb)));
-            }
-            let Some(((a, fa), (b, fb))) = &knots else {
-                unreachable!("set above")
-            };
-            let f = if b == a {
-                fa.clone()
-            } else {
-                let w = (k - a) as f64 / (b - a) as f64;
-                fa * (1.0 - w) + fb * w
-            };
-            let minv_a = chol.solve(&(&data.actuation * du_dv));
-            let mut g = DMatrix::zeros(s, p);
-            g.view_mut((n, 0), (n, p)).copy_from(&minv_a);
-            let period = time[k + 1] - time[k];
-            let (phi, now, next) = discretise(&f, &g, period, hold);
-            lin.phi.push(phi);
-            lin.gamma_now.push(now);
-            lin.gamma_next.push(next);
-        }
-        Ok(lin)
-    }
-
-    /// `F = ∂(q̇, q̈)/∂(q, q̇)` at sample `k`: one dual pass of forward dynamics per `q_i` gives
-    /// `∂q̈/∂q` and `∂M/∂q_i`; the `q̇` half is analytic, `∂q̈/∂q̇ = −M⁻¹ (2 C + D)` with the
-    /// Christoffel `C` (`C q̇` is quadratic in `q̇`, `D` constant).
-    fn state_jacobian(
-        &self,
-        dual: &mut Data<Dual64>,
-        trial: &TrialData,
-        input: &[DVector<f64>],
-        k: usize,
-        dynamics_error: impl Fn(dynamics::DynamicsError) -> LawError,
-    ) -> Result<DMatrix<f64>, LawError> {
-        let model = &self.model;
-        let n = model.dof();
-        let q = self.away_from_singularity(trial.q[k].as_slice());
-        let qdot = trial.qdot[k].as_slice();
-        let (tensions, _) = self.actuator_inputs(&input[k]);
-        let u: Vec<Dual64> = tensions.iter().map(|&u| Dual64::from(u)).collect();
-        let qdot_dual: Vec<Dual64> = qdot.iter().map(|&v| Dual64::from(v)).collect();
-        let mut f = DMatrix::zeros(2 * n, 2 * n);
-        f.view_mut((0, n), (n, n)).fill_with_identity();
-        let mut dm = Vec::with_capacity(n);
-        let mut mass = DMatrix::zeros(n, n);
-        for d in 0..n {
-            let seeded: Vec<Dual64> = q
-                .iter()
-                .enumerate()
-                .map(|(i, &x)| Dual64::new(x, if i == d { 1.0 } else { 0.0 }))
-                .collect();
-            let qddot = forward_dynamics(model, dual, &seeded, &qdot_dual, &u, None)
-                .map_err(&dynamics_error)?;
-            for i in 0..n {
-                f[(n + i, d)] = qddot[i].eps;
-            }
-            dm.push(dual.mass_matrix.map(|x| x.eps));
-            if d == 0 {
-                mass = dual.mass_matrix.map(|x| x.re);
-            }
-        }
-        let coriolis = DMatrix::from_fn(n, n, |i, j| {
-            0.5 * (0..n)
-                .map(|l| (dm[l][(i, j)] + dm[j][(i, l)] - dm[i][(j, l)]) * qdot[l])
-                .sum::<f64>()
-        });
-        let chol = mass.cholesky().ok_or(LawError::Singular {
-            sample: k,
-            what: "M",
-        })?;
-        let rate = chol.solve(&(coriolis * 2.0 + model.damping()));
-        f.view_mut((n, n), (n, n)).copy_from(&(-rate));
-        Ok(f)
-    }
-
-    /// The actuator inputs `u = ū + P v`, clamped to the tension limits, and which actuators
-    /// are within them.
-    fn actuator_inputs(&self, v: &DVector<f64>) -> (DVector<f64>, Vec<bool>) {
-        let mut u = &self.input_offset + &self.input_gain * v;
-        let mut active = vec![true; u.len()];
-        if let Some((min, max)) = self.tension_limits {
-            for (x, a) in u.iter_mut().zip(&mut active) {
-                if *x < min || *x > max {
-                    *x = x.clamp(min, max);
-                    *a = false;
-                }
-            }
-        }
-        (u, active)
-    }
-}
 
 /// Exact discretisation of `ẋ = F x + G u(t)` over one period `T` for the hold: the matrix
 /// exponential of `[[F T, G T, 0], [0, 0, I], [0, 0, 0]]` gives `Φ`, `Γ = ∫e^{Fτ}dτ G` and the
 /// ramp term `Γ_r`; then `x⁺ = Φ x + (Γ − Γ_r) u_k + Γ_r u_{k+1}` (`Γ_r` dropped for a held
 /// input).
-fn discretise(
+pub(crate) fn discretise(
     f: &DMatrix<f64>,
     g: &DMatrix<f64>,
     period: f64,

@@ -933,10 +933,10 @@ pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary
     };
     context.save(&context.lock().summary)?;
     let bound = |setup: &ControllerSetup| match setup.law.gain {
-        ilc::LearningGain::Paper {
+        ilc::LearningGain::Pointwise(ilc::PointwiseGain::Paper {
             inertia_bound: Some(b),
             ..
-        } => b,
+        }) => b,
         _ => model.inertia_bound(&desired),
     };
     // A controller that starts from the PD baseline's input needs that trial first.

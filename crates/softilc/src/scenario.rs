@@ -8,7 +8,7 @@ use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
 use ilc::{
     FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, OutputGain, PdGains,
-    StopMeasure, StopRule,
+    PointwiseGain, StopMeasure, StopRule, TrialDomainGain,
 };
 use kinematics::CoordinateMap;
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -758,24 +758,30 @@ fn law_of(
             GainSpec::Paper {
                 zeta,
                 inertia_bound,
-            } => LearningGain::Paper {
+            } => LearningGain::Pointwise(PointwiseGain::Paper {
                 zeta: *zeta,
                 inertia_bound: *inertia_bound,
-            },
-            GainSpec::ModelInverse { zeta } => LearningGain::ModelInverse { zeta: *zeta },
-            GainSpec::InputInverse => LearningGain::Paper {
+            }),
+            GainSpec::ModelInverse { zeta } => {
+                LearningGain::Pointwise(PointwiseGain::ModelInverse { zeta: *zeta })
+            }
+            GainSpec::InputInverse => LearningGain::Pointwise(PointwiseGain::Paper {
                 zeta: 1.0,
                 inertia_bound: Some(1.0),
-            },
-            GainSpec::Identity => LearningGain::Identity,
-            GainSpec::NormOptimal { q, r } => LearningGain::NormOptimal {
-                output_weights: q.weights(outputs),
-                input_weights: r.weights(controls),
-            },
-            GainSpec::Gradient { step, q } => LearningGain::Gradient {
-                step: *step,
-                output_weights: q.weights(outputs),
-            },
+            }),
+            GainSpec::Identity => LearningGain::Pointwise(PointwiseGain::Identity),
+            GainSpec::NormOptimal { q, r } => {
+                LearningGain::TrialDomain(TrialDomainGain::NormOptimal {
+                    output_weights: q.weights(outputs),
+                    input_weights: r.weights(controls),
+                })
+            }
+            GainSpec::Gradient { step, q } => {
+                LearningGain::TrialDomain(TrialDomainGain::Gradient {
+                    step: *step,
+                    output_weights: q.weights(outputs),
+                })
+            }
         },
         kp: kp.to_gain(),
         kv: kv.to_gain(),

@@ -1,7 +1,9 @@
 //! The schema's defaults are the shipped ones (docs/scenarios.md, "Controller defaults"), and
 //! saturation counts only the wrench the tension limits cost.
 
-use ilc::{FeedbackTerms, InitialGuess, LearningGain, OutputGain, Plant, StopMeasure};
+use ilc::{
+    FeedbackTerms, InitialGuess, LearningGain, OutputGain, Plant, PointwiseGain, StopMeasure,
+};
 use nalgebra::DVector;
 use sim::InputMap;
 use std::path::{Path, PathBuf};
@@ -41,7 +43,8 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
     assert!(
         matches!(
             law.gain,
-            LearningGain::Paper { zeta, inertia_bound: Some(b) } if zeta == 1.0 && b == 1.0
+            LearningGain::Pointwise(PointwiseGain::Paper { zeta, inertia_bound: Some(b) })
+                if zeta == 1.0 && b == 1.0
         ),
         "InputInverse: {:?}",
         law.gain

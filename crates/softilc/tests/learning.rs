@@ -1,8 +1,8 @@
 //! Learning on the rig's ΔPCC twin (Track task): the findings the ILC starts from.
 
 use ilc::{
-    FeedbackTerms, InitialGuess, Learner, LearningGain, LearningLaw, LearningModel, Reference,
-    StopMeasure, StopRule, initial_guess,
+    FeedbackTerms, InitialGuess, Learner, LearningGain, LearningLaw, LearningModel, PointwiseGain,
+    Reference, StopMeasure, StopRule, initial_guess,
 };
 use nalgebra::{DMatrix, DVector};
 use sim::{InputMap, PlantDifferences, SimSettings, Trajectory, Twin};
@@ -84,7 +84,7 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
 /// The position and velocity terms alone, applied directly with gains on the stiffness scale.
 fn position_and_velocity_law() -> LearningLaw {
     LearningLaw {
-        gain: LearningGain::Identity,
+        gain: LearningGain::Pointwise(PointwiseGain::Identity),
         kp: 10.0.into(),
         kv: 0.5.into(),
         acceleration_weight: 0.0,
@@ -114,7 +114,7 @@ fn position_and_velocity_terms_learn_monotonically() {
 #[test]
 fn model_inverse_gain_meets_the_contraction_condition_and_the_papers_does_not() {
     let mi = LearningLaw {
-        gain: LearningGain::ModelInverse { zeta: 0.5 },
+        gain: LearningGain::Pointwise(PointwiseGain::ModelInverse { zeta: 0.5 }),
         kp: 25.0.into(),
         kv: 1.0.into(),
         acceleration_weight: 1.0,
@@ -133,10 +133,10 @@ fn model_inverse_gain_meets_the_contraction_condition_and_the_papers_does_not() 
     );
 
     let paper = LearningLaw {
-        gain: LearningGain::Paper {
+        gain: LearningGain::Pointwise(PointwiseGain::Paper {
             zeta: 0.5,
             inertia_bound: None,
-        },
+        }),
         ..mi
     };
     let (learner, mut plant) = setup(paper, 2);

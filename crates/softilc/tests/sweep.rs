@@ -203,7 +203,10 @@ fn cases_run_on_several_scenarios_and_a_failing_cell_is_recorded() {
         OutputGain::Uniform(50.0),
         "sim-2pcc's paper variant"
     );
-    assert!(matches!(law(1).gain, ilc::LearningGain::Paper { zeta, .. } if zeta == 0.5));
+    assert!(matches!(
+        law(1).gain,
+        ilc::LearningGain::Pointwise(ilc::PointwiseGain::Paper { zeta, .. }) if zeta == 0.5
+    ));
     assert_eq!(law(1).acceleration_weight, 1.0);
     assert_eq!(
         law(0).acceleration_weight,
