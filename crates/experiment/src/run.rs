@@ -111,10 +111,10 @@ impl<'a> RunSetup<'a> {
         let inertia_bounds = controllers
             .iter()
             .map(|c| match c.law.gain {
-                ilc::LearningGain::Paper {
+                ilc::LearningGain::Pointwise(ilc::PointwiseGain::Paper {
                     inertia_bound: Some(b),
                     ..
-                } => b,
+                }) => b,
                 _ => model.inertia_bound(&desired),
             })
             .collect();
