@@ -5,6 +5,21 @@
 //! rig), and the model through a [`LearningModel`]. Per iteration it reports RMS, max and
 //! final-time error, the λ-norm and the contraction factor `σ̄_j` of eq. (27).
 //!
+//! ```
+//! use ilc::{Reference, error_metrics};
+//! use nalgebra::DVector;
+//!
+//! // A reference sampled every 10 ms for 1 s (y, ẏ, ÿ), and a trial that lags it by 1 mm.
+//! let reference = Reference::sample(101, 0.01, |t| {
+//!     let v = |x: f64| DVector::from_element(1, x);
+//!     (v(0.1 * t), v(0.1), v(0.0))
+//! });
+//! let error: Vec<DVector<f64>> = reference.y.iter().map(|_| DVector::from_element(1, 1e-3)).collect();
+//! let m = error_metrics(&reference.time, &error, 1.0);
+//! assert!((m.rms - 1e-3).abs() < 1e-15 && (m.max_error - 1e-3).abs() < 1e-15);
+//! assert!((m.final_error - 1e-3).abs() < 1e-15);
+//! ```
+//!
 //! Modules depend one way only: `trial_domain` (the linear system along a trial and its laws)
 //! ← `model` (the learning model and its linearisation) ← `law` (the gains and the update)
 //! ← `learner` (Algorithm 1), and on the leaves `error`, `inverse` and `bend_chart`.
