@@ -49,7 +49,6 @@ impl HardwareTarget {
     }
 }
 
-/// An opened rig (real or emulated) ready to run trials.
 /// One trial's timing as `summary.json` holds it.
 fn timing_summary(trial: usize, t: &TrialTiming) -> TimingSummary {
     TimingSummary {
@@ -64,11 +63,36 @@ fn timing_summary(trial: usize, t: &TrialTiming) -> TimingSummary {
     }
 }
 
+/// An opened rig (real or emulated) ready to run trials. The rig turns its torque off when
+/// dropped, which must reach the emulator: however the session ends (done, an error, a
+/// panic), the rig goes first and the emulator stops after it.
 pub(crate) struct Session {
-    pub(crate) plant: Box<dyn ilc::Plant + Send>,
+    /// The rig as a plant; `None` once released.
+    pub(crate) plant: Option<Box<dyn ilc::Plant + Send>>,
     pub(crate) log: Arc<Mutex<RigLog>>,
     pub(crate) emulator: Option<Emulator>,
     pub(crate) summary: RigSummary,
+}
+
+impl Session {
+    /// Drops the rig (torque off); the emulator, if any, keeps running until the session ends.
+    pub(crate) fn release_rig(&mut self) {
+        self.plant = None;
+    }
+
+    /// `summary` with the latest timings, notes and emulator figures.
+    pub(crate) fn snapshot(&self) -> RigSummary {
+        snapshot_of(&self.summary, &self.log, self.emulator.as_ref())
+    }
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        self.release_rig();
+        if let Some(emulator) = self.emulator.take() {
+            emulator.stop();
+        }
+    }
 }
 
 /// `base` with the latest timings, notes and emulator figures.
@@ -264,7 +288,7 @@ pub(crate) fn open_session(
     }
     let log = rig.log();
     Ok(Session {
-        plant: Box::new(rig),
+        plant: Some(Box::new(rig)),
         log,
         summary: RigSummary {
             mode: mode.into(),

@@ -474,47 +474,53 @@ fn run_on_rig(
     state: &Mutex<State>,
     observer: &dyn RunObserver,
     phases: &[Vec<Job>],
-    session: Session,
-) -> Result<Vec<Result<()>>> {
+    mut session: Session,
+) -> Vec<Result<()>> {
+    let mut results = Vec::new();
+    // The jobs drive the session's plant while the summary reads its log and emulator.
     let Session {
-        mut plant,
+        plant,
         log,
         emulator,
         summary: base,
-    } = session;
-    let snapshot = || snapshot_of(&base, &log, emulator.as_ref());
-    let context = RunContext {
-        setup,
-        out,
-        state,
-        observer,
-        rig: Some(&snapshot),
-    };
-    let mut results = Vec::new();
-    for &job in phases.iter().flatten() {
-        match (job, context.fault()) {
-            (Job::Baseline(_), Some(fault)) => {
-                context.record(|s| {
+    } = &mut session;
+    if let Some(plant) = plant.as_mut() {
+        let snapshot = || snapshot_of(base, log, emulator.as_ref());
+        let context = RunContext {
+            setup,
+            out,
+            state,
+            observer,
+            rig: Some(&snapshot),
+        };
+        results.push(context.record(|_| {}));
+        for &job in phases.iter().flatten() {
+            match (job, context.fault()) {
+                (Job::Baseline(_), Some(fault)) => results.push(context.record(|s| {
                     s.summary.pd_error = Some(format!(
                         "not run: the learning run ended with a fault ({fault})"
                     ));
-                })?;
+                })),
+                _ => results.push(context.run_job(job, plant.as_mut())),
             }
-            _ => results.push(context.run_job(job, plant.as_mut())),
         }
     }
-    // The rig turns its torque off when dropped: the emulator must still be running then.
-    drop(plant);
-    context.lock().summary.rig = Some(snapshot());
-    if let Some(e) = emulator {
-        e.stop();
-    }
-    Ok(results)
+    // Torque off first (the emulator still answers it), then the last figures; the emulator
+    // stops when the session is dropped.
+    session.release_rig();
+    let rig = session.snapshot();
+    state
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .summary
+        .rig = Some(rig);
+    results
 }
 
 /// Runs every controller of `scenario` (and the PD baseline), writing `summary.json` and
-/// `traces/CONTROLLER/iteration-NN.csv` into `options.out` as each trial ends; `observer`
-/// hears of every trial and of the end, also when the run stops with an error.
+/// `traces/CONTROLLER/iteration-NN.csv` into `options.out` as each trial ends. Once the plan's
+/// parts are built, `observer` hears of every trial and of the end, also when the run stops
+/// with an error.
 pub fn run_scenario(
     scenario: &Scenario,
     options: &RunOptions,
@@ -539,8 +545,10 @@ pub fn run_scenario(
                 observer,
                 rig: None,
             };
-            context.record(|_| {})?;
-            run_on_twin(&context, &phases)
+            match context.record(|_| {}) {
+                Ok(()) => run_on_twin(&context, &phases),
+                Err(e) => vec![Err(e)],
+            }
         }
         Some(target) => {
             let session = open_session(scenario, &setup.twin, target, options.interrupt.clone());
@@ -551,7 +559,7 @@ pub fn run_scenario(
                 st.summary.runs[0].error = Some(format!("{e:#}"));
             });
             match session {
-                Ok(session) => run_on_rig(&setup, out, &state, observer, &phases, session)?,
+                Ok(session) => run_on_rig(&setup, out, &state, observer, &phases, session),
                 Err(e) => vec![Err(e)],
             }
         }

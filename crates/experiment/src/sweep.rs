@@ -289,9 +289,10 @@ impl SweepOptions {
 
 /// Whoever watches a sweep: every cell's run, each finished cell, the end.
 pub trait SweepObserver: Sync {
-    /// What watches each cell's run (the figures of the cell, say).
-    fn cell_observer(&self) -> &dyn RunObserver;
-    /// Cell `done` of `total` finished: `line` says how.
+    /// What watches one cell's run (the figures of the cell, say): one per cell, so that
+    /// cells side by side share nothing through it.
+    fn cell_observer(&self) -> Box<dyn RunObserver + '_>;
+    /// A cell finished: `line` says which, how, and how many are done (`[3/53] …`).
     fn cell_finished(&self, _line: &str) {}
     /// Every cell finished: `summary` is complete on disk. An error (the table could not be
     /// written) fails the sweep.

@@ -89,7 +89,8 @@ pub struct Reporter {
 }
 
 impl Reporter {
-    /// A reporter; `quiet` shows nothing on stderr but warnings.
+    /// A reporter; `quiet` shows no progress and no notes (a figure that cannot be drawn is
+    /// still said).
     pub fn new(quiet: bool) -> Self {
         Self {
             quiet,
@@ -156,7 +157,7 @@ impl RunObserver for Reporter {
         let tolerance = scenario.stop_rule().tolerance;
         let dir = out.join("figures");
         self.draw(scenario, || {
-            std::fs::create_dir_all(&dir)?;
+            create_dir(&dir)?;
             softilc_report::draw_rms_figure(&dir, summary, tolerance)
         });
     }
@@ -172,7 +173,7 @@ impl RunObserver for Reporter {
             let tolerance = scenario.stop_rule().tolerance;
             let dir = out.join("figures");
             self.draw(scenario, || {
-                std::fs::create_dir_all(&dir)?;
+                create_dir(&dir)?;
                 softilc_report::draw_run_figures(&dir, &scenario.robot, summary, traces, tolerance)
             });
         }
@@ -180,26 +181,22 @@ impl RunObserver for Reporter {
     }
 }
 
-/// The command line's [`SweepObserver`]: each cell's figures and page, a line per finished
-/// cell (unless quiet), then the table and heat maps.
+/// The command line's [`SweepObserver`]: each cell's figures and page (a quiet [`Reporter`]
+/// per cell), a line per finished cell (unless quiet), then the table and heat maps.
 pub struct SweepReporter {
     quiet: bool,
-    cells: Reporter,
 }
 
 impl SweepReporter {
     /// A reporter; `quiet` shows no line per cell.
     pub fn new(quiet: bool) -> Self {
-        Self {
-            quiet,
-            cells: Reporter::new(true),
-        }
+        Self { quiet }
     }
 }
 
 impl SweepObserver for SweepReporter {
-    fn cell_observer(&self) -> &dyn RunObserver {
-        &self.cells
+    fn cell_observer(&self) -> Box<dyn RunObserver + '_> {
+        Box::new(Reporter::new(true))
     }
 
     fn cell_finished(&self, line: &str) {
@@ -219,4 +216,9 @@ impl SweepObserver for SweepReporter {
         }
         Ok(())
     }
+}
+
+fn create_dir(dir: &Path) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
 }
