@@ -423,7 +423,7 @@ impl Workers<'_> {
             run_scenario(
                 &cell.scenario_run,
                 &run_options,
-                self.observer.cell_observer(),
+                &*self.observer.cell_observer(),
             )
         }));
         let mut s = self
