@@ -42,7 +42,7 @@ mod twin_plant;
 
 pub use hardware::{HardwareTarget, HwRequest, emulate, emulated_arm, hw_command, tendon_drive};
 pub use model_report::{EnergyReport, ModelReport, ReportError, evaluate};
-pub use plan::{ControllerSetup, InitialInput, Scenario, load_scenario};
+pub use plan::{ControllerSetup, InitialInput, Scenario, Target, load_scenario};
 pub use reach::{OUT_OF_REACH_FRACTION, out_of_reach, reference_beyond_limits};
 pub use run::{RunObserver, RunOptions, Silent, run_scenario};
 pub use speed_series::run_speed_series;

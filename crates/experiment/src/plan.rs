@@ -575,4 +575,58 @@ impl Scenario {
     pub fn baseline(&self) -> Option<PdGains> {
         self.spec.baseline.map(|g| PdGains { kp: g.kp, kv: g.kv })
     }
+
+    /// The learning model as the trials on `target` see the input: the rig writes one command
+    /// per period and holds it, the twin interpolates.
+    pub fn learning_model_on(&self, target: Target) -> LearningModel {
+        let mut model = self.learning_model();
+        if target == Target::Rig {
+            model.input_hold = ilc::InputHold::Zero;
+        }
+        model
+    }
+
+    /// The controllers that run on `target`: on the one rig only the scenario's own (its
+    /// variants, the paper's divergent gains among them, are not run on the arm).
+    pub fn controllers_on(&self, target: Target) -> Vec<ControllerSetup> {
+        let mut controllers = self.controllers();
+        if target == Target::Rig {
+            controllers.truncate(1);
+        }
+        controllers
+    }
+
+    /// λ of the λ-norm (default 1).
+    pub fn lambda(&self) -> f64 {
+        self.spec.controller.lambda.unwrap_or(1.0)
+    }
+
+    /// The Q-filter of the controller, at the twin's control period (s).
+    pub fn q_filter(&self, sample_period: f64) -> Option<ilc::QFilter> {
+        let hz = self.spec.controller.q_filter_hz?;
+        ilc::QFilter::new(hz, sample_period)
+    }
+}
+
+/// Where a plan's trials run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Target {
+    /// The simulated twin.
+    Twin,
+    /// The rig, real or emulated.
+    Rig,
+}
+
+impl ControllerSetup {
+    /// The inertia bound of eq. (24) for this controller's gain: the one the law gives, else
+    /// the model's along `desired` configurations.
+    pub fn inertia_bound(&self, model: &LearningModel, desired: &[DVector<f64>]) -> f64 {
+        match self.law.gain {
+            LearningGain::Pointwise(PointwiseGain::Paper {
+                inertia_bound: Some(b),
+                ..
+            }) => b,
+            _ => model.inertia_bound(desired),
+        }
+    }
 }

@@ -2,7 +2,7 @@
 //! `summary.json` and a trace written as each trial ends.
 
 use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
-use crate::plan::{ControllerSetup, InitialInput, Scenario};
+use crate::plan::{ControllerSetup, InitialInput, Scenario, Target};
 use crate::reach::{out_of_reach, reference_beyond_limits};
 use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
 use crate::twin_plant::TwinPlant;
@@ -95,33 +95,24 @@ impl<'a> RunSetup<'a> {
             .map_err(anyhow::Error::msg)
             .with_context(|| format!("building the twin of {}", scenario.path.display()))?;
         let reference = scenario.sampled_reference(&twin);
-        let mut model = scenario.learning_model();
-        let mut controllers = scenario.controllers();
-        if on_hardware {
-            // The rig writes one command per period and holds it; the twin interpolates.
-            model.input_hold = ilc::InputHold::Zero;
-            // One rig, one run at a time: the variants (the paper's divergent gains among
-            // them) stay on the twin.
-            controllers.truncate(1);
-        }
+        let target = if on_hardware {
+            Target::Rig
+        } else {
+            Target::Twin
+        };
+        let model = scenario.learning_model_on(target);
+        let controllers = scenario.controllers_on(target);
         let desired = model
             .desired_configurations(&reference)
             .map(|[q, _, _]| q)
             .unwrap_or_else(|_| reference.y.clone());
-        let inertia_bounds = controllers
-            .iter()
-            .map(|c| match c.law.gain {
-                ilc::LearningGain::Pointwise(ilc::PointwiseGain::Paper {
-                    inertia_bound: Some(b),
-                    ..
-                }) => b,
-                _ => model.inertia_bound(&desired),
-            })
+        let inertia_bounds = (controllers.iter())
+            .map(|c| c.inertia_bound(&model, &desired))
             .collect();
         Ok(Self {
             reference_beyond: reference_beyond_limits(scenario, &model, &reference),
             trajectory: scenario.trajectory(),
-            lambda: scenario.spec.controller.lambda.unwrap_or(1.0),
+            lambda: scenario.lambda(),
             scenario,
             twin,
             reference,
@@ -317,12 +308,7 @@ impl RunContext<'_> {
             law: controller.law.clone(),
             reference: setup.reference.clone(),
             stop: setup.scenario.stop_rule(),
-            q_filter: setup
-                .scenario
-                .spec
-                .controller
-                .q_filter_hz
-                .and_then(|hz| ilc::QFilter::new(hz, setup.twin.settings.sample_period)),
+            q_filter: setup.scenario.q_filter(setup.twin.settings.sample_period),
             lambda: setup.lambda,
             inertia_bound,
         }

@@ -164,7 +164,7 @@ pub struct RunSummary {
     pub per_iteration: Vec<IterationSummary>,
     /// Why the run stopped early, if it did (diverged, trial failed).
     pub error: Option<String>,
-    /// the out-of-reach's line, when the tension limits decided the result.
+    /// The out-of-reach line, when the tension limits decided the result.
     pub out_of_reach: Option<String>,
 }
 
@@ -338,11 +338,6 @@ impl Summary {
     /// The scenario's controller's per-iteration figures.
     pub fn per_iteration(&self) -> &[IterationSummary] {
         self.controller().map_or(&[], |r| &r.per_iteration)
-    }
-
-    /// The scenario's controller's out-of-reach line.
-    pub fn out_of_reach(&self) -> Option<&str> {
-        self.controller().and_then(|r| r.out_of_reach.as_deref())
     }
 }
 
