@@ -24,8 +24,6 @@
 //! # Ok::<(), anyhow::Error>(())
 //! ```
 
-use plotters::style::RGBColor;
-
 mod axis;
 mod backbone;
 mod data;
@@ -35,6 +33,7 @@ mod legend;
 mod path3d;
 mod render;
 mod rms;
+mod style;
 mod tracking;
 
 pub use backbone::{PageAxes, backbone_figure};
@@ -42,26 +41,3 @@ pub use heatmap::{HeatCell, HeatMap, heatmap_figure};
 pub use path3d::path3d_figure;
 pub use rms::{RmsSeries, rms_figure};
 pub use tracking::tracking_figure;
-
-/// Width of every figure, px.
-const WIDTH: u32 = 900;
-/// Height of the figures that are not stacked panels, px.
-const HEIGHT: u32 = 600;
-/// The title's band at the top, px.
-const TITLE_HEIGHT: u32 = 44;
-/// The legend column right of the RMS and σ̄ charts, px (the backbone figure's is narrower).
-const LEGEND_WIDTH: u32 = 190;
-
-/// Matplotlib's "tab10" colours, the look of most papers' line plots.
-const PALETTE: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(23, 190, 207),
-];
-/// The PD baseline's and the σ̄ legend's grey.
-const DARK_GREY: RGBColor = RGBColor(90, 90, 90);

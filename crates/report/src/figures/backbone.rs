@@ -13,7 +13,7 @@ use super::data::{extent, runs, usable};
 use super::font::{draw_title, font};
 use super::legend::{Glyph, legend_column};
 use super::render::{Figure, render};
-use super::{HEIGHT, LEGEND_WIDTH, TITLE_HEIGHT, WIDTH};
+use super::style::{HEIGHT, LEGEND_WIDTH, TITLE_HEIGHT, WIDTH};
 
 /// A sequence of backbone shapes, each a polyline of 3D points in the base frame (metres) at the time
 /// (seconds) it is paired with, drawn like a paper's snapshots: two side-by-side projections at one and

@@ -15,7 +15,7 @@ use super::data::{extent, positive, usable};
 use super::font::{draw_title, font};
 use super::legend::fit_text;
 use super::render::{Figure, render};
-use super::{HEIGHT, TITLE_HEIGHT, WIDTH};
+use super::style::{HEIGHT, TITLE_HEIGHT, WIDTH};
 
 /// One cell of a [`HeatMap`].
 #[derive(Debug, Clone, PartialEq)]

@@ -17,7 +17,7 @@ use super::data::{extent, usable};
 use super::font::{draw_title, font};
 use super::legend::{Glyph, legend_row};
 use super::render::{Figure, render};
-use super::{PALETTE, TITLE_HEIGHT, WIDTH};
+use super::style::{PALETTE, TITLE_HEIGHT, WIDTH};
 
 /// Tip paths in 3D (metres, base frame): the reference dashed black, each measured path solid in
 /// its own colour, in one perspective view. The three axes share one scale (a circle looks like a

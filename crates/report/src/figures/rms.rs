@@ -12,7 +12,7 @@ use super::data::{extent, positive, runs};
 use super::font::{draw_title, font};
 use super::legend::{Glyph, legend_column, marker_outline};
 use super::render::{Figure, render};
-use super::{DARK_GREY, HEIGHT, LEGEND_WIDTH, PALETTE, TITLE_HEIGHT, WIDTH};
+use super::style::{DARK_GREY, HEIGHT, LEGEND_WIDTH, PALETTE, TITLE_HEIGHT, WIDTH};
 
 /// One learning curve: `rms[j]` is the RMS tracking error of iteration (trial) j = 0, 1, ….
 #[derive(Debug, Clone, Copy)]

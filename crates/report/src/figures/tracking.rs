@@ -11,7 +11,7 @@ use super::data::{extent, runs, usable};
 use super::font::{draw_title, font};
 use super::legend::{Glyph, legend_row};
 use super::render::{Figure, render};
-use super::{PALETTE, TITLE_HEIGHT, WIDTH};
+use super::style::{PALETTE, TITLE_HEIGHT, WIDTH};
 
 /// Output components versus time: the reference (dashed, black) and each measured output (solid, one colour
 /// each; e.g. the ILC's last trial and the PD baseline), one panel per output component stacked vertically,

@@ -1,6 +1,6 @@
 //! The paper's claims, each checked against the twin's runs: one row of the claims table each.
 
-use super::{Runs, fmt4};
+use super::common::{Runs, fmt4};
 use anyhow::{Result, bail};
 use softilc_files::{RunSummary, SpeedPoint};
 use std::path::Path;

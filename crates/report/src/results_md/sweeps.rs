@@ -1,6 +1,6 @@
 //! The shipped sweeps' sections: robustness and learning laws (named cases), gain tuning (a grid).
 
-use super::read_json;
+use super::common::{fmt4, read_json};
 use anyhow::{Result, bail};
 use softilc_files::{CellSummary, SweepSummary, SweepValue};
 use std::path::Path;
@@ -30,7 +30,7 @@ fn sweep_summary(out: &Path, name: &str) -> Result<SweepSummary> {
 
 /// One cell as a table entry: converged (iterations to tolerance), or not, and the final RMS.
 fn cell_entry(cell: &CellSummary) -> String {
-    let rms = super::fmt4(cell.final_rms);
+    let rms = fmt4(cell.final_rms);
     if let Some(error) = &cell.error {
         let short: String = error.chars().take(48).collect();
         return format!("✗ stopped ({short}…)");
