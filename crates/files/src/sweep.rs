@@ -535,7 +535,7 @@ pub fn grid(axes: &[AxisSpec]) -> Result<Vec<(String, Overrides, Vec<usize>)>, S
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::parse_scenario_spec;
+    use crate::scenario::parse_scenario_spec;
     use std::path::Path;
 
     #[test]
