@@ -4,14 +4,16 @@
 use crate::plan::{Scenario, load_scenario};
 use anyhow::{Context, Result, anyhow};
 use hardware::bno055::Bno055;
-use hardware::dynamixel::XdTendonMotors;
+use hardware::dynamixel::{MotorInfo, PingInfo, Protocol2, XdTendonMotors};
+use hardware::serial::PortReport;
 use hardware::{CurrentLimiter, FaultPlan};
 use rig::{
     Calibration, EmulatedArm, Emulator, EmulatorConfig, Estimator, ImuMounting, MotorModel, Rig,
     RigConfig, RigLog, RigPorts, TendonDrive, TrialTiming,
 };
 use sim::Twin;
-use softilc_files::{EmulatorSummary, RigSummary, TimingSummary, load_robot};
+use softilc_files::{EmulatorSummary, RigSummary, TimingSummary};
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -302,144 +304,61 @@ pub(crate) fn open_session(
     })
 }
 
-/// `softilc emulate`: the rig's devices on two pseudo-terminals until `stop` is set.
-pub fn emulate(
-    robot: &std::path::Path,
-    config: rig::EmulatorConfig,
-    mounting: ImuMounting,
-    stop: &AtomicBool,
-) -> Result<()> {
-    use std::io::Write as _;
-    let robot = load_robot(robot)?;
-    let arm = emulated_arm(&robot.model, mounting).with_context(|| robot.name.clone())?;
-    if let Err(e) = rig::lock_memory() {
-        eprintln!("softilc emulate: {e}");
-    }
-    let emulator = Emulator::start(arm, config).context("starting the emulators")?;
-    {
-        let mut out = std::io::stdout().lock();
-        writeln!(out, "motors {}", emulator.motors_path())?;
-        writeln!(out, "imu {}", emulator.imu_path())?;
-        out.flush()?;
-    }
-    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
-        std::thread::sleep(Duration::from_millis(50));
-        if let Some(e) = emulator.error() {
-            return Err(anyhow!("{e}"));
-        }
-    }
-    let stats = emulator.stop();
-    eprintln!(
-        "emulator: {:.1} s simulated, real-time margin {:.1}x, worst physics step {:.2} ms",
-        stats.simulated,
-        stats.margin(),
-        stats.worst_step * 1e3
-    );
-    Ok(())
+/// A motor bus on a serial port, opened for `softilc hw scan` and `ping`.
+pub struct MotorBus {
+    bus: Protocol2<serialport::TTYPort>,
+    /// What opening the port found (the USB latency timer, a note worth showing).
+    pub report: PortReport,
 }
 
-/// What `softilc hw` does.
-#[derive(Debug, Clone)]
-pub enum HwRequest {
-    /// List the motors on a bus.
-    Scan {
-        /// Port.
-        port: String,
-        /// Highest id tried.
-        max_id: u8,
-    },
-    /// Ping one motor.
-    Ping {
-        /// Port.
-        port: String,
-        /// Id.
-        id: u8,
-    },
-    /// Calibrate, writing the result as JSON.
-    Calibrate {
-        /// Motors' port.
-        port: String,
-        /// IMU's port.
-        imu: String,
-        /// Scenario (robot, pre-tension, limits).
-        scenario: std::path::PathBuf,
-        /// Output file.
-        out: std::path::PathBuf,
-    },
-}
-
-/// `softilc hw …`; `interrupt` (Ctrl-C) stops a calibration with torque off.
-pub fn hw_command(request: HwRequest, interrupt: &AtomicBool) -> Result<()> {
-    use hardware::dynamixel::{Protocol2, scan};
-    let open_bus = |port: &str| -> Result<Protocol2<serialport::TTYPort>> {
+impl MotorBus {
+    /// Opens the bus on `port` (1 Mbaud, 20 ms reply timeout).
+    pub fn open(port: &str) -> Result<Self> {
         let (link, report) = hardware::serial::open(port, 1_000_000, Duration::from_millis(20))?;
-        match report.latency_timer_ms {
-            Some(ms) => println!("{port}: USB latency timer {ms} ms"),
-            None => println!("{port}: no USB latency timer (not a usb-serial adapter)"),
-        }
-        if let Some(note) = report.note {
-            println!("{note}");
-        }
-        Ok(Protocol2::new(link))
-    };
-    match request {
-        HwRequest::Scan { port, max_id } => {
-            let mut bus = open_bus(&port)?;
-            let found = scan(&mut bus, 0..=max_id)?;
-            if found.is_empty() {
-                println!("no motor answered on ids 0-{max_id}");
-            }
-            for m in found {
-                println!(
-                    "id {:3}  model {:5}  firmware {:3}  return delay {:4} us  operating mode {}  torque {}  hardware error 0x{:02x}",
-                    m.id,
-                    m.model_number,
-                    m.firmware,
-                    m.return_delay_us,
-                    m.operating_mode,
-                    if m.torque_enabled { "on" } else { "off" },
-                    m.hardware_error
-                );
-            }
-        }
-        HwRequest::Ping { port, id } => {
-            let mut bus = open_bus(&port)?;
-            match bus.ping(id)? {
-                Some(info) => println!(
-                    "id {}: model {}, firmware {}",
-                    info.id, info.model_number, info.firmware
-                ),
-                None => anyhow::bail!("motor {id} on {port} did not answer"),
-            }
-        }
-        HwRequest::Calibrate {
-            port,
-            imu,
-            scenario,
-            out,
-        } => {
-            let scenario = load_scenario(&scenario)?;
-            let drive = tendon_drive(&scenario)?;
-            let Calibrated {
-                calibration: c,
-                notes,
-                ..
-            } = open_and_calibrate(&scenario, &drive, &RigPorts::new(port, imu), interrupt)?;
-            for note in &notes {
-                println!("{note}");
-            }
-            let json = serde_json::json!({
-                "imu_at_rest_wxyz": c.imu_at_rest,
-                "pulleys_at_rest_rad": c.pulleys_at_rest,
-                "delta_l_at_rest_m": c.delta_l_at_rest,
-            });
-            if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
-            }
-            std::fs::write(&out, serde_json::to_vec_pretty(&json)?)
-                .with_context(|| format!("writing {}", out.display()))?;
-            println!("calibration written to {}", out.display());
-        }
+        Ok(Self {
+            bus: Protocol2::new(link),
+            report,
+        })
     }
-    Ok(())
+
+    /// The motors answering on ids `0..=max_id`.
+    pub fn scan(&mut self, max_id: u8) -> Result<Vec<MotorInfo>> {
+        Ok(hardware::dynamixel::scan(&mut self.bus, 0..=max_id)?)
+    }
+
+    /// Pings motor `id`: `None` when it did not answer.
+    pub fn ping(&mut self, id: u8) -> Result<Option<PingInfo>> {
+        Ok(self.bus.ping(id)?)
+    }
+}
+
+/// Opens the rig's devices on `motors` and `imu` for the scenario file `scenario` and
+/// calibrates (the arm at rest, straight; `interrupt` stops it with torque off): the
+/// calibration and what opening the devices found.
+pub fn calibrate(
+    motors: &str,
+    imu: &str,
+    scenario: &Path,
+    interrupt: &AtomicBool,
+) -> Result<(Calibration, Vec<String>)> {
+    let scenario = load_scenario(scenario)?;
+    let drive = tendon_drive(&scenario)?;
+    let Calibrated {
+        calibration, notes, ..
+    } = open_and_calibrate(&scenario, &drive, &RigPorts::new(motors, imu), interrupt)?;
+    Ok((calibration, notes))
+}
+
+/// Writes `calibration` to `out` as pretty JSON (its folder created).
+pub fn write_calibration(calibration: &Calibration, out: &Path) -> Result<()> {
+    let json = serde_json::json!({
+        "imu_at_rest_wxyz": calibration.imu_at_rest,
+        "pulleys_at_rest_rad": calibration.pulleys_at_rest,
+        "delta_l_at_rest_m": calibration.delta_l_at_rest,
+    });
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(out, serde_json::to_vec_pretty(&json)?)
+        .with_context(|| format!("writing {}", out.display()))
 }

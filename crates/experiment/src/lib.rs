@@ -40,7 +40,9 @@ mod sweep;
 mod trace;
 mod twin_plant;
 
-pub use hardware::{HardwareTarget, HwRequest, emulate, emulated_arm, hw_command, tendon_drive};
+pub use hardware::{
+    HardwareTarget, MotorBus, calibrate, emulated_arm, tendon_drive, write_calibration,
+};
 pub use model_report::{EnergyReport, ModelReport, ReportError, evaluate};
 pub use plan::{ControllerSetup, InitialInput, Scenario, load_scenario};
 pub use reach::{OUT_OF_REACH_FRACTION, out_of_reach, reference_beyond_limits};

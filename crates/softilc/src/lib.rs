@@ -18,14 +18,16 @@
 //! assert!(evaluate(&robot, &[0.1], None, None).is_err()); // says 3 values were expected
 //! ```
 
+mod hw;
 mod progress;
 
+pub use hw::{HwRequest, emulate, hw_command};
 pub use progress::{Reporter, SweepReporter};
 pub use softilc_experiment::{
-    ControllerSetup, EnergyReport, HardwareTarget, HwRequest, InitialInput, ModelReport,
+    ControllerSetup, EnergyReport, HardwareTarget, InitialInput, ModelReport,
     OUT_OF_REACH_FRACTION, ReportError, RunObserver, Scenario, Silent, Sweep, SweepCell,
-    SweepError, SweepObserver, TwinPlant, emulate, emulated_arm, evaluate, hw_command,
-    load_scenario, load_sweep, out_of_reach, reference_beyond_limits, tendon_drive,
+    SweepError, SweepObserver, TwinPlant, emulated_arm, evaluate, load_scenario, load_sweep,
+    out_of_reach, reference_beyond_limits, tendon_drive,
 };
 pub use softilc_files::{
     AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, EmulatorSummary,
