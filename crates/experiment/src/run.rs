@@ -83,7 +83,6 @@ struct RunSetup<'a> {
     controllers: Vec<ControllerSetup>,
     /// The inertia bound of each controller's gain (eq. 24).
     inertia_bounds: Vec<f64>,
-    lambda: f64,
     /// Samples where the reference needs more wrench than the limits allow.
     reference_beyond: usize,
 }
@@ -112,7 +111,6 @@ impl<'a> RunSetup<'a> {
         Ok(Self {
             reference_beyond: reference_beyond_limits(scenario, &model, &reference),
             trajectory: scenario.trajectory(),
-            lambda: scenario.lambda(),
             scenario,
             twin,
             reference,
@@ -309,7 +307,7 @@ impl RunContext<'_> {
             reference: setup.reference.clone(),
             stop: setup.scenario.stop_rule(),
             q_filter: setup.scenario.q_filter(setup.twin.settings.sample_period),
-            lambda: setup.lambda,
+            lambda: setup.scenario.lambda(),
             inertia_bound,
         }
     }
@@ -362,7 +360,13 @@ impl RunContext<'_> {
     fn baseline(&self, gains: PdGains, plant: &mut dyn Plant) -> Result<()> {
         let setup = self.setup;
         let controls = setup.model.controls();
-        let trial = ilc::pd_baseline(plant, &setup.reference, controls, gains, setup.lambda);
+        let trial = ilc::pd_baseline(
+            plant,
+            &setup.reference,
+            controls,
+            gains,
+            setup.scenario.lambda(),
+        );
         match trial {
             Ok((m, trial)) => {
                 let zero = vec![DVector::zeros(controls); setup.reference.len()];

@@ -44,3 +44,13 @@ pub fn ron_files(folder: &std::path::Path) -> anyhow::Result<Vec<std::path::Path
     paths.sort();
     Ok(paths)
 }
+
+/// The names (file stems) of the `.ron` files in `folder`, sorted.
+pub fn ron_stems(folder: &std::path::Path) -> anyhow::Result<Vec<String>> {
+    let mut names: Vec<String> = ron_files(folder)?
+        .iter()
+        .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(str::to_owned))
+        .collect();
+    names.sort();
+    Ok(names)
+}

@@ -12,12 +12,7 @@ fn ron_stems(folder: &Path) -> Result<Vec<String>> {
     if !folder.is_dir() {
         return Ok(Vec::new());
     }
-    let mut names: Vec<String> = softilc_files::ron_files(folder)?
-        .iter()
-        .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(str::to_owned))
-        .collect();
-    names.sort();
-    Ok(names)
+    softilc_files::ron_stems(folder)
 }
 
 /// A run's `summary.json`, or `null` where there is none (a run not made yet has no page).

@@ -49,7 +49,7 @@ fn read_runs(out: &Path, scenarios: &Path) -> Result<Runs> {
         summaries: BTreeMap::new(),
         series: BTreeMap::new(),
     };
-    for name in scenario_names(scenarios)? {
+    for name in softilc_files::ron_stems(scenarios)? {
         let path = out.join(&name).join("summary.json");
         if !path.is_file() {
             bail!(
@@ -64,16 +64,6 @@ fn read_runs(out: &Path, scenarios: &Path) -> Result<Runs> {
         }
     }
     Ok(runs)
-}
-
-/// The stems of the `.ron` files in `scenarios`, sorted.
-fn scenario_names(scenarios: &Path) -> Result<Vec<String>> {
-    let mut names: Vec<String> = softilc_files::ron_files(scenarios)?
-        .iter()
-        .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(str::to_owned))
-        .collect();
-    names.sort();
-    Ok(names)
 }
 
 /// One row per controller run of every scenario (speed series apart).
