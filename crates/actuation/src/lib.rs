@@ -18,12 +18,14 @@
 //! assert!(out.met && out.tensions.iter().all(|&u| u >= 0.5 - 1e-12));
 //! ```
 
+mod realise;
 mod tension;
 
 use kinematics::{Chain, FramePoint, FrameState, Real, lift3};
 use nalgebra::{DMatrix, Vector3};
 use num_dual::Dual;
 
+pub use realise::{ActiveSet, MAX_TENDONS, TensionMap};
 pub use tension::{TensionDistribution, TensionLimits};
 
 /// A set of tendons, all at radius `radius` (m) from the backbone, at angles `angles` (rad)
@@ -111,6 +113,16 @@ pub enum ActuationError {
         min: f64,
         /// Upper bound (N).
         max: f64,
+    },
+    /// A tendon map's `P` is not m × 3 of full column rank with 3 ≤ m ≤ `MAX_TENDONS`.
+    #[error(
+        "the tendon map P is {rows} × {cols}: it needs 3 columns of full rank and 3 to {MAX_TENDONS} tendons"
+    )]
+    TendonMap {
+        /// Rows of P (tendons).
+        rows: usize,
+        /// Columns of P.
+        cols: usize,
     },
     /// Direct actuation has no tendons to distribute over.
     #[error("direct actuation has no tendons: its inputs are used as given")]

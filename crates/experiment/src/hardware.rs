@@ -131,16 +131,7 @@ pub(crate) fn snapshot_of(
 /// The tendon drive of a scenario: its model's tendons, pre-tension and limits.
 pub fn tendon_drive(scenario: &Scenario) -> Result<TendonDrive> {
     match scenario.input_map() {
-        sim::InputMap::Tendons {
-            p,
-            pretension,
-            limits,
-        } => Ok(TendonDrive::new(
-            p,
-            pretension,
-            limits,
-            MotorModel::default(),
-        )),
+        sim::InputMap::Tendons(map) => Ok(TendonDrive::new(map, MotorModel::default())),
         sim::InputMap::Direct => Err(anyhow!(
             "{} is not tendon-driven: the rig needs tendons",
             scenario.robot.name

@@ -45,7 +45,10 @@ pub use hardware::{
 };
 pub use model_report::{EnergyReport, ModelReport, ReportError, evaluate};
 pub use plan::{ControllerSetup, InitialInput, Scenario, Target, load_scenario};
-pub use reach::{OUT_OF_REACH_FRACTION, out_of_reach, reference_beyond_limits};
+pub use reach::{
+    BeyondSample, ComponentErrors, OUT_OF_REACH_FRACTION, ReferenceReach, component_scale,
+    out_of_reach, reference_reach,
+};
 pub use run::{RunObserver, RunOptions, Silent, run_scenario};
 pub use speed_series::run_speed_series;
 pub use sweep::{Sweep, SweepCell, SweepError, SweepObserver, SweepOptions, load_sweep, run_sweep};

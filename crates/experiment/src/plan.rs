@@ -207,7 +207,7 @@ impl Scenario {
     fn check(&self) -> Result<(), CheckError> {
         let spec = &self.spec;
         let outputs = self.robot.output.dim(self.robot.model.chain());
-        let controls = self.input_map().controls(self.robot.model.inputs());
+        let controls = (self.checked_input_map())?.controls(self.robot.model.inputs());
         let has_baseline = spec.baseline.is_some();
         (spec.reference.check(outputs)).map_err(|e| e.within("reference"))?;
         (spec.simulation)
@@ -321,8 +321,14 @@ impl Scenario {
         }
     }
 
-    /// How `v` reaches the actuators.
+    /// How `v` reaches the actuators (a scenario that passed its checks has one; see
+    /// [`Scenario::checked_input_map`]).
     pub fn input_map(&self) -> InputMap {
+        self.checked_input_map().unwrap_or(InputMap::Direct)
+    }
+
+    /// How `v` reaches the actuators, or why the tendons and limits give no map.
+    pub fn checked_input_map(&self) -> Result<InputMap, String> {
         match self.robot.model.actuation() {
             Some(act @ (Actuation::TipTendons(_) | Actuation::RoutedTendons(_))) => {
                 let (min, max) = self
@@ -330,19 +336,14 @@ impl Scenario {
                     .controller
                     .tension_limits
                     .unwrap_or(DEFAULT_TENSION_LIMITS);
-                InputMap::Tendons {
-                    p: act
-                        .p_mapping()
-                        .unwrap_or_else(|| DMatrix::zeros(act.inputs(), 3)),
-                    pretension: self
-                        .spec
-                        .controller
-                        .pretension
-                        .unwrap_or(DEFAULT_PRETENSION),
-                    limits: TensionLimits { min, max },
-                }
+                let p = act
+                    .p_mapping()
+                    .unwrap_or_else(|| DMatrix::zeros(act.inputs(), 3));
+                let pretension = (self.spec.controller.pretension).unwrap_or(DEFAULT_PRETENSION);
+                InputMap::tendons(p, pretension, TensionLimits { min, max })
+                    .map_err(|e| format!("controller: {e}"))
             }
-            _ => InputMap::Direct,
+            _ => Ok(InputMap::Direct),
         }
     }
 
@@ -355,10 +356,9 @@ impl Scenario {
             output: self.robot.output.clone(),
             input_gain: map.gain(m),
             input_offset: DVector::from_vec(map.offset(m)),
-            tension_limits: match &map {
-                InputMap::Tendons { limits, .. } => Some((limits.min, limits.max)),
-                InputMap::Direct => None,
-            },
+            tension_limits: map
+                .tension_map()
+                .map(|t| (t.limits().min, t.limits().max)),
             input_hold: ilc::InputHold::Linear,
         }
     }

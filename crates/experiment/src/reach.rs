@@ -1,73 +1,229 @@
-//! When the tension limits, not the learning, decide a run: the out-of-reach line.
+//! When the tension limits, not the learning, decide a component: the out-of-reach line.
 
 use crate::plan::Scenario;
-use ilc::{IterationReport, Reference, initial_guess};
-use nalgebra::DVector;
+use ilc::{Reference, initial_guess};
+use nalgebra::{DVector, Vector3};
 
-/// A last trial with a wrench shortfall on more than this fraction of its samples means the
-/// limits, not the learning, decide the result: the run says "reference out of reach".
+/// A fraction that counts: more than 5 % of the samples beyond the tendons, a component's error
+/// above 5 % of its scale. Far above rounding and the linearisation's error, well below what a
+/// user would call "tracked".
 pub const OUT_OF_REACH_FRACTION: f64 = 0.05;
 
-/// The one line a run prints (and `summary.json` holds as `out_of_reach`) when the tension
-/// limits, not the learning, decided it: the run did not reach its tolerance, its last trial
-/// (of `samples`) still fell short of the requested input on more than
-/// [`OUT_OF_REACH_FRACTION`] of the samples, and so does the wrench the model needs along the
-/// reference (`reference_beyond`: samples where eq. 25's wrench is beyond any tensions within
-/// the limits, [`reference_beyond_limits`]). A converged run never gets the line; a law that
-/// diverges on such a reference does (its requests grow without bound). `None` otherwise.
-pub fn out_of_reach(
-    last: &IterationReport,
-    samples: usize,
-    converged: bool,
-    reference_beyond: usize,
-) -> Option<String> {
-    let k = last.saturated_samples;
-    let many = |count: usize| count as f64 > OUT_OF_REACH_FRACTION * samples as f64;
-    (!converged && samples > 0 && many(k) && many(reference_beyond)).then(|| {
-        let max = last.shortfall.max;
-        // A diverging law's requests reach 1e20 and more: those in exponent form.
-        let max = if max < 1e4 {
-            format!("{max:.3}")
-        } else {
-            format!("{max:.3e}")
-        };
-        format!(
-            "reference out of reach: tendons fall short of the requested wrench by up to {max} N·m/N on {k} of {samples} samples in the last trial"
-        )
-    })
+/// Where the wrench the model needs along the reference (eq. 25's `v_d`) is beyond every
+/// tension set within the limits.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReferenceReach {
+    /// Samples of the reference.
+    pub samples: usize,
+    /// Samples at which `v_d` is beyond the tendons.
+    pub beyond: usize,
+    /// The sample where it is furthest beyond (in the tension metric).
+    pub worst: Option<BeyondSample>,
+    /// Per output component, the largest `|G (v_d − v')|_i / scale_i` over the samples beyond
+    /// (`G = ∂h M⁻¹ A P` at `q_d`, `v'` what the tendons deliver of `v_d`, `scale_i` the
+    /// component's [`component_scale`]): which outputs the missing wrench would move.
+    pub output_share: Vec<f64>,
 }
 
-/// Samples of `reference` at which the wrench the learning model needs to follow it (eq. 25's
-/// `v₀`, plus the pre-tension's `W ū 1`) is beyond every tension distribution within the
-/// scenario's limits (`actuation`'s bounded QP); 0 for direct actuation, or when the model
-/// cannot give `v₀`.
-pub fn reference_beyond_limits(
-    scenario: &Scenario,
-    model: &ilc::LearningModel,
-    reference: &Reference,
-) -> usize {
-    let sim::InputMap::Tendons {
-        pretension, limits, ..
-    } = scenario.input_map()
-    else {
-        return 0;
+/// One sample of the reference beyond the tendons.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BeyondSample {
+    /// Time (s).
+    pub time: f64,
+    /// `v_d` (N·m, N·m, N).
+    pub needed: [f64; 3],
+    /// The nearest wrench tensions within the limits deliver, its moments kept where the
+    /// limits allow.
+    pub delivered: [f64; 3],
+}
+
+/// `max(max_k |y_d,i(t_k) − y_d,i(0)|, max_k |y_d,i(t_k)|)`, at least 1e-12: the size of
+/// component `i` of the reference (output units).
+pub fn component_scale(reference: &Reference, i: usize) -> f64 {
+    let start = reference.y.first().map_or(0.0, |y| y[i]);
+    (reference.y.iter())
+        .map(|y| (y[i] - start).abs().max(y[i].abs()))
+        .fold(1e-12, f64::max)
+}
+
+/// [`ReferenceReach`] of the scenario's tendons along `reference` on the learning model.
+/// Nothing is beyond for direct actuation, or where the model cannot give eq. (25) (then the
+/// learning finds out by trials).
+pub fn reference_reach(model: &ilc::LearningModel, reference: &Reference) -> ReferenceReach {
+    let mut reach = ReferenceReach {
+        samples: reference.len(),
+        ..ReferenceReach::default()
     };
-    let (Some(actuation), Some(w)) = (
-        scenario.robot.model.actuation(),
-        scenario.input_map().wrench_map(),
+    let (Some(map), Ok(needed), Ok([desired, rates, _])) = (
+        model.tension_map(),
+        initial_guess(ilc::InitialGuess::ModelBased, model, reference),
+        model.desired_configurations(reference),
     ) else {
-        return 0;
+        return reach;
     };
-    let Ok(v0) = initial_guess(ilc::InitialGuess::ModelBased, model, reference) else {
-        return 0;
-    };
-    let offset = &w * DVector::from_element(w.ncols(), pretension);
-    v0.iter()
-        .filter(|v| {
-            let wrench = *v + &offset;
-            actuation
-                .distribute(wrench.as_slice(), limits)
-                .is_ok_and(|d| d.saturated())
+    let outputs = reference.y.first().map_or(0, DVector::len);
+    let scales: Vec<f64> = (0..outputs)
+        .map(|i| component_scale(reference, i))
+        .collect();
+    reach.output_share = vec![0.0; outputs];
+    let metric = (map.wrench_map() * map.wrench_map().transpose())
+        .try_inverse()
+        .unwrap_or_else(|| nalgebra::DMatrix::identity(3, 3));
+    let mut furthest = 0.0;
+    for (k, v) in needed.iter().enumerate() {
+        // What the tendons could give of it: its moments where they can, then the axial
+        // force nearest (tendons only pull, so bending takes its compression along).
+        let delivered = map.nearest_keeping_moments(v.as_slice());
+        let cut = v - DVector::from_column_slice(delivered.as_slice());
+        if !sim::InputMap::falls_short(&cut, v.as_slice()) {
+            continue;
+        }
+        reach.beyond += 1;
+        let size = (cut.transpose() * &metric * &cut)[0];
+        if size > furthest {
+            furthest = size;
+            reach.worst = Some(BeyondSample {
+                time: reference.time[k],
+                needed: [v[0], v[1], v[2]],
+                delivered: array(&delivered),
+            });
+        }
+        let time = reference.time[k];
+        if let Ok(gain) =
+            model.output_acceleration_gain(desired[k].as_slice(), rates[k].as_slice(), k, time)
+        {
+            for (i, x) in (gain * &cut).iter().enumerate() {
+                reach.output_share[i] = reach.output_share[i].max(x.abs() / scales[i]);
+            }
+        }
+    }
+    let top = reach.output_share.iter().copied().fold(0.0, f64::max);
+    if top > 0.0 {
+        for s in &mut reach.output_share {
+            *s /= top;
+        }
+    }
+    reach
+}
+
+fn array(v: &Vector3<f64>) -> [f64; 3] {
+    [v[0], v[1], v[2]]
+}
+
+/// What the last trial of a run left per output component (output units), and which of the two
+/// the stop rule measures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComponentErrors {
+    /// RMS over the trial.
+    pub rms: Vec<f64>,
+    /// At the final sample.
+    pub last: Vec<f64>,
+    /// The stop rule measures the final error (`last`), not the RMS.
+    pub final_measure: bool,
+}
+
+impl ComponentErrors {
+    /// Of `error` (one vector per sample).
+    pub fn of(error: &[DVector<f64>], final_measure: bool) -> Self {
+        let p = error.first().map_or(0, DVector::len);
+        let n = error.len().max(1) as f64;
+        let rms = (0..p)
+            .map(|i| (error.iter().map(|e| e[i] * e[i]).sum::<f64>() / n).sqrt())
+            .collect();
+        let last = error
+            .last()
+            .map_or_else(|| vec![0.0; p], |e| e.iter().map(|x| x.abs()).collect());
+        Self {
+            rms,
+            last,
+            final_measure,
+        }
+    }
+}
+
+/// The one line a run prints (and `summary.json` holds as `out_of_reach`) when the tension
+/// limits, not the learning, decided some output component, whether or not the run converged
+/// on the others: the reference's wrench is beyond the tendons on more than
+/// [`OUT_OF_REACH_FRACTION`] of its samples, and a component that missing wrench moves
+/// (output share ≥ 0.1) still misses its reference in the last trial by more than that
+/// fraction of its scale. It names the components, how far each stayed, and why (the
+/// wrench needed against the nearest the tendons give). `None` otherwise.
+pub fn out_of_reach(
+    scenario: &Scenario,
+    reference: &Reference,
+    reach: &ReferenceReach,
+    last: &ComponentErrors,
+) -> Option<String> {
+    let many = reach.beyond as f64 > OUT_OF_REACH_FRACTION * reach.samples as f64;
+    let worst = reach.worst.as_ref().filter(|_| many)?;
+    let components: Vec<String> = (0..last.rms.len())
+        .filter(|&i| {
+            let error = if last.final_measure {
+                last.last[i]
+            } else {
+                last.rms[i]
+            };
+            reach.output_share.get(i).is_some_and(|&s| s >= 0.1)
+                && error > OUT_OF_REACH_FRACTION * component_scale(reference, i)
         })
-        .count()
+        .map(|i| {
+            format!(
+                "y{i} (RMS {}, {} at the end)",
+                short(last.rms[i]),
+                short(last.last[i])
+            )
+        })
+        .collect();
+    if components.is_empty() {
+        return None;
+    }
+    let limits = scenario
+        .input_map()
+        .tension_map()
+        .map(|m| m.limits())
+        .unwrap_or(actuation::TensionLimits { min: 0.0, max: 0.0 });
+    let moments_kept = (worst.needed[0] - worst.delivered[0]).abs()
+        + (worst.needed[1] - worst.delivered[1]).abs()
+        <= 1e-6 * (1.0 + worst.needed[0].abs() + worst.needed[1].abs());
+    let why = if moments_kept && worst.needed[2] > worst.delivered[2] {
+        " (tendons only pull: its bending moments alone compress the arm that much)"
+    } else {
+        ""
+    };
+    Some(format!(
+        "reference out of reach for {}: the wrench it needs is beyond the tendons on {} of {} samples; at t = {:.2} s it needs [τx, τy, fz] = {}, tensions within [{}, {}] N give at best {}{why}",
+        components.join(", "),
+        reach.beyond,
+        reach.samples,
+        worst.time,
+        wrench(&worst.needed),
+        short(limits.min),
+        short(limits.max),
+        wrench(&worst.delivered),
+    ))
+}
+
+/// `[a N·m, b N·m, c N]` to 3 significant digits.
+fn wrench(v: &[f64; 3]) -> String {
+    format!(
+        "[{} N·m, {} N·m, {} N]",
+        short(v[0]),
+        short(v[1]),
+        short(v[2])
+    )
+}
+
+/// A number to 3 significant digits (exponent form outside 1e-3…1e5).
+fn short(x: f64) -> String {
+    let a = x.abs();
+    if a != 0.0 && !(1e-3..1e5).contains(&a) {
+        format!("{x:.2e}")
+    } else {
+        let digits = if a == 0.0 {
+            0
+        } else {
+            (2 - a.log10().floor() as i32).max(0) as usize
+        };
+        format!("{x:.digits$}")
+    }
 }

@@ -3,7 +3,7 @@
 
 use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
 use crate::plan::{ControllerSetup, InitialInput, Scenario, Target};
-use crate::reach::{out_of_reach, reference_beyond_limits};
+use crate::reach::{ComponentErrors, ReferenceReach, out_of_reach, reference_reach};
 use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
@@ -83,8 +83,8 @@ struct RunSetup<'a> {
     controllers: Vec<ControllerSetup>,
     /// The inertia bound of each controller's gain (eq. 24).
     inertia_bounds: Vec<f64>,
-    /// Samples where the reference needs more wrench than the limits allow.
-    reference_beyond: usize,
+    /// Where the reference's wrench is beyond the tendons (on the model).
+    reach: ReferenceReach,
 }
 
 impl<'a> RunSetup<'a> {
@@ -109,7 +109,7 @@ impl<'a> RunSetup<'a> {
             .map(|c| c.inertia_bound(&model, &desired))
             .collect();
         Ok(Self {
-            reference_beyond: reference_beyond_limits(scenario, &model, &reference),
+            reach: reference_reach(&model, &reference),
             trajectory: scenario.trajectory(),
             scenario,
             twin,
@@ -265,9 +265,11 @@ impl RunContext<'_> {
         let budget = setup.scenario.stop_rule().max_iterations.max(1);
         self.observer
             .controller_started(setup.scenario, name, budget);
-        let mut last_report: Option<IterationReport> = None;
+        let mut last_errors: Option<ComponentErrors> = None;
         let result = learner.run(plant, u0, |report, trial, input| {
-            last_report = Some(report.clone());
+            let error = ilc::tracking_error(&setup.reference, trial);
+            let final_measure = setup.scenario.stop_rule().measure == ilc::StopMeasure::FinalError;
+            last_errors = Some(ComponentErrors::of(&error, final_measure));
             self.record_trial(index, &trace_dir, report, trial, input)
                 .map_err(|e| format!("{e:#}"))?;
             self.observer.iteration(setup.scenario, name, report);
@@ -280,9 +282,9 @@ impl RunContext<'_> {
             self.observer
                 .note(&format!("{:>16} {name:<16} stopped: {e}", self.name()));
         }
-        let unreachable = last_report
+        let unreachable = last_errors
             .as_ref()
-            .and_then(|r| out_of_reach(r, r.samples, converged, setup.reference_beyond));
+            .and_then(|e| out_of_reach(setup.scenario, &setup.reference, &setup.reach, e));
         if let Some(line) = &unreachable {
             self.observer
                 .note(&format!("{:>16} {name:<16} {line}", self.name()));

@@ -91,6 +91,10 @@ pub(crate) fn summary_of(report: &IterationReport, plant_is_model: bool) -> Iter
         shortfall_max: report.shortfall.max,
         shortfall_rms: report.shortfall.rms,
         shortfall_max_component: report.shortfall.max_component.clone(),
+        projected_samples: report.projection.as_ref().map_or(0, |p| p.samples),
+        withheld_max_component: (report.projection.as_ref())
+            .filter(|p| p.samples > 0)
+            .map_or_else(Vec::new, |p| p.withheld_max.clone()),
     }
 }
 

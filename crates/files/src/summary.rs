@@ -145,6 +145,15 @@ pub struct IterationSummary {
     pub shortfall_rms: f64,
     /// `max_t |v_i − (W (u − ū))_i|` per input component (`τx`, `τy`, `fz` for tendons).
     pub shortfall_max_component: Vec<f64>,
+    /// Samples at which the update after this trial asked for a wrench the tendons cannot
+    /// give, so that it was made realisable (the limits cost the learning there; 0 on the last
+    /// trial and for direct actuation).
+    #[serde(default)]
+    pub projected_samples: usize,
+    /// `max_t |v_i − v'_i|` per input component of that update: what the limits withheld
+    /// (N·m, N·m, N; empty where nothing was projected).
+    #[serde(default)]
+    pub withheld_max_component: Vec<f64>,
 }
 
 /// One controller's learning run.

@@ -6,6 +6,7 @@ use crate::metrics::{ErrorMetrics, error_metrics, tracking_error};
 use crate::model::LearningModel;
 use crate::plant::{PdGains, Plant, PlantError, Shortfall, TrialData};
 use crate::qfilter::QFilter;
+use crate::realisable::Projection;
 use crate::reference::Reference;
 use crate::trial_domain::q_norm_squared;
 use nalgebra::DVector;
@@ -56,6 +57,9 @@ pub struct IterationReport {
     pub samples: usize,
     /// What the limits cost of the requested input over trial j.
     pub shortfall: Shortfall,
+    /// What making the update after trial j realisable cost (tendon robots; `None` on the
+    /// last trial and for direct actuation).
+    pub projection: Option<Projection>,
 }
 
 /// How a learning run ended.
@@ -137,7 +141,8 @@ impl Learner {
         initial_input: Vec<DVector<f64>>,
         mut observe: impl FnMut(&IterationReport, &TrialData, &[DVector<f64>]) -> Result<(), String>,
     ) -> Result<LearningOutcome, LearnError> {
-        let mut input = initial_input;
+        // The tendons deliver the nearest realisable wrench of u₀: learn from that one.
+        let mut input = self.model.delivered_inputs(&initial_input);
         let mut iterations = Vec::new();
         let mut converged = false;
         let mut predicted_rms = None;
@@ -175,6 +180,15 @@ impl Learner {
                     source,
                 })?)
             };
+            let next = match &update {
+                Some(u) => Some(self.next_input(&u.input, &input, &trial).map_err(|source| {
+                    LearnError::Law {
+                        iteration: j,
+                        source,
+                    }
+                })?),
+                None => None,
+            };
             let report = IterationReport {
                 iteration: j,
                 metrics,
@@ -185,6 +199,7 @@ impl Learner {
                 rejected,
                 samples: trial.time.len(),
                 shortfall: trial.shortfall.clone(),
+                projection: next.as_ref().and_then(|(_, p)| p.clone()),
             };
             observe(&report, &trial, &input).map_err(|message| LearnError::Observer {
                 iteration: j,
@@ -199,10 +214,7 @@ impl Learner {
             if let Some(g) = safeguard.as_mut() {
                 g.expected = update.predicted_cost;
             }
-            let next = match &self.q_filter {
-                Some(q) => q.apply(&update.input),
-                None => update.input,
-            };
+            let next = next.map(|(n, _)| n).unwrap_or(update.input);
             if next.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
                 return Err(LearnError::Diverged {
                     iteration: j,
@@ -220,6 +232,33 @@ impl Learner {
             converged,
             final_input,
         })
+    }
+
+    /// The input of the next trial from the update: Q-filtered, then made realisable on a
+    /// tendon robot ([`LearningModel::realisable_update`]), with what that cost.
+    fn next_input(
+        &self,
+        update: &[DVector<f64>],
+        input: &[DVector<f64>],
+        trial: &TrialData,
+    ) -> Result<(Vec<DVector<f64>>, Option<Projection>), LawError> {
+        let filtered = match &self.q_filter {
+            Some(q) => q.apply(update),
+            None => update.to_vec(),
+        };
+        // The trial-domain laws learn the axial force with the rest (NormOptimal within the
+        // limits already); the pointwise ones barely learn a static δL (docs/learning.md).
+        let weights = self.law.gain.output_weights();
+        let follow_moments = weights.is_none();
+        Ok(
+            match self
+                .model
+                .realisable_update(trial, input, &filtered, weights, follow_moments)?
+            {
+                Some((projected, cost)) => (projected, Some(cost)),
+                None => (filtered, None),
+            },
+        )
     }
 
     /// The update after trial j (`input`, `trial`); under the trust region from the best trial

@@ -33,6 +33,7 @@ mod metrics;
 mod model;
 mod plant;
 mod qfilter;
+mod realisable;
 mod reference;
 mod trial_domain;
 
@@ -48,5 +49,6 @@ pub use metrics::{ErrorMetrics, error_metrics, tracking_error};
 pub use model::{DEFAULT_INVERSE_DAMPING, LearningModel, MODEL_MIN_BEND};
 pub use plant::{PdGains, Plant, PlantError, Shortfall, TrialData};
 pub use qfilter::QFilter;
+pub use realisable::Projection;
 pub use reference::Reference;
 pub use trial_domain::{InputHold, TrialLinearisation, TrialStep};

@@ -39,7 +39,8 @@ pub struct LearningModel {
     /// `u` at `v = 0` (m): the pre-tension.
     pub input_offset: DVector<f64>,
     /// Bounds `(min, max)` on every actuator input `u` (tendon tensions, N); `None` for
-    /// direct actuation. The trial-domain laws linearise through this clamp.
+    /// direct actuation. With them, `v → u` is [`actuation::TensionMap`] (the plant's map),
+    /// which the trial-domain laws linearise through and the learning projects onto.
     pub tension_limits: Option<(f64, f64)>,
     /// How the plant applies `u` between samples (the trial-domain laws discretise for it).
     pub input_hold: InputHold,
@@ -382,7 +383,7 @@ impl LearningModel {
         time: f64,
     ) -> Result<DMatrix<f64>, LawError> {
         let (n, p) = (self.model.dof(), self.controls());
-        let (tensions, active) = self.actuator_inputs(v);
+        let (tensions, du_dv) = self.actuator_inputs(v);
         forward_dynamics(&self.model, data, q, qdot, tensions.as_slice(), None).map_err(
             |source| LawError::Dynamics {
                 sample,
@@ -395,13 +396,6 @@ impl LearningModel {
             .clone()
             .cholesky()
             .ok_or(LawError::Singular { sample, what: "M" })?;
-        let du_dv = DMatrix::from_fn(self.input_gain.nrows(), p, |i, j| {
-            if active[i] {
-                self.input_gain[(i, j)]
-            } else {
-                0.0
-            }
-        });
         let minv_a = chol.solve(&(&data.actuation * du_dv));
         let mut g = DMatrix::zeros(2 * n, p);
         g.view_mut((n, 0), (n, p)).copy_from(&minv_a);
@@ -465,20 +459,26 @@ impl LearningModel {
         Ok(f)
     }
 
-    /// The actuator inputs `u = ū + P v`, clamped to the tension limits, and which actuators
-    /// are within them.
-    fn actuator_inputs(&self, v: &DVector<f64>) -> (DVector<f64>, Vec<bool>) {
-        let mut u = &self.input_offset + &self.input_gain * v;
-        let mut active = vec![true; u.len()];
-        if let Some((min, max)) = self.tension_limits {
-            for (x, a) in u.iter_mut().zip(&mut active) {
-                if *x < min || *x > max {
-                    *x = x.clamp(min, max);
-                    *a = false;
-                }
+    /// The actuator inputs the plant applies for `v` (`ū + P v`, or within the tension limits
+    /// [`actuation::TensionMap::tensions`]) and their slope `∂u/∂v` there (m × p).
+    fn actuator_inputs(&self, v: &DVector<f64>) -> (DVector<f64>, DMatrix<f64>) {
+        match self.tension_map() {
+            Some(map) => {
+                let m = map.tendons();
+                let mut u = vec![0.0; m];
+                let active = map.tensions(v.as_slice(), &mut u);
+                let mut slope = [[0.0; 3]; actuation::MAX_TENDONS];
+                map.slope(&active, &mut slope);
+                (
+                    DVector::from_vec(u),
+                    DMatrix::from_fn(m, 3, |i, j| slope[i][j]),
+                )
             }
+            None => (
+                &self.input_offset + &self.input_gain * v,
+                self.input_gain.clone(),
+            ),
         }
-        (u, active)
     }
 }
 

@@ -369,6 +369,8 @@ mod tests {
             shortfall_max: 0.0,
             shortfall_rms: 0.0,
             shortfall_max_component: vec![0.0; 3],
+            projected_samples: 0,
+            withheld_max_component: Vec::new(),
         }
     }
 

@@ -10,13 +10,14 @@
 //! docs/rig.md gives the wiring, frames, calibration, motor model and safety behaviour.
 //!
 //! ```
-//! use actuation::{TensionLimits, Tendons};
+//! use actuation::{TensionLimits, TensionMap, Tendons};
 //! use rig::{MotorModel, TendonDrive};
 //!
 //! // The paper's four tendons: P = W⁺ maps a wrench v = [τx, τy, fz] (N·m, N) to tensions.
 //! let p = Tendons::evenly_spaced(4, 0.02, 0).wrench_map().pseudo_inverse(1e-12)?;
 //! let motor = MotorModel::default(); // XD430-T350-R, 10 mm pulley
-//! let drive = TendonDrive::new(p.clone(), 5.0, TensionLimits { min: 0.1, max: 100.0 }, motor);
+//! let map = TensionMap::new(p.clone(), 5.0, TensionLimits { min: 0.1, max: 100.0 })?;
+//! let drive = TendonDrive::new(map, motor);
 //! let v = [0.0, 0.05, 0.0];
 //! let mut currents = [0.0; 4];
 //! let shortfall = drive.currents(&v, &mut currents).map_err(|e| e.to_string())?;

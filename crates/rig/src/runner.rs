@@ -8,7 +8,7 @@
 
 use crate::estimate::{Calibration, Estimator, VelocityFilter, central_differences};
 use crate::motor::MotorModel;
-use actuation::TensionLimits;
+use actuation::{TensionLimits, TensionMap};
 use dynamics::{Data, Model};
 use hardware::{CurrentLimiter, DeviceError, MotorState, OrientationSensor, TendonMotorBus};
 use ilc::{PdGains, Plant, PlantError, TrialData};
@@ -67,11 +67,9 @@ impl Default for RigConfig {
     }
 }
 
-/// From the controller's `v = [τx, τy, fz]` to motor currents: the tensions the learning
-/// model assumes, `u = clamp(ū 1 + P v, u_min, u_max)` ([`sim::InputMap`]), then through the
-/// motor model. (The bounded QP of `actuation::distribute` meets a feasible request with the
-/// same tensions, but trades torque for axial force once a limit binds, which the learning
-/// model's input gain `P` does not know; the clamp keeps model and rig one map.)
+/// From the controller's `v = [τx, τy, fz]` to motor currents: the tensions the twin applies
+/// ([`sim::InputMap::Tendons`]: every realisable wrench exactly, within the limits), then
+/// through the motor model. Model, twin and rig share the one map.
 #[derive(Debug, Clone)]
 pub struct TendonDrive {
     /// `v → u` (must be `InputMap::Tendons`).
@@ -83,15 +81,11 @@ pub struct TendonDrive {
 }
 
 impl TendonDrive {
-    /// A drive for `tendons` tendons with pre-tension `ū` and `limits`, through `P` (m × 3).
-    pub fn new(p: DMatrix<f64>, pretension: f64, limits: TensionLimits, motor: MotorModel) -> Self {
+    /// A drive for the tendons of `map` (its `P`, pre-tension and limits).
+    pub fn new(map: TensionMap, motor: MotorModel) -> Self {
         Self {
-            tendons: p.nrows(),
-            inputs: InputMap::Tendons {
-                p,
-                pretension,
-                limits,
-            },
+            tendons: map.tendons(),
+            inputs: InputMap::Tendons(map),
             motor,
         }
     }
@@ -99,7 +93,7 @@ impl TendonDrive {
     /// Tension limits (N).
     pub fn limits(&self) -> TensionLimits {
         match &self.inputs {
-            InputMap::Tendons { limits, .. } => *limits,
+            InputMap::Tendons(map) => map.limits(),
             InputMap::Direct => TensionLimits { min: 0.0, max: 0.0 },
         }
     }
@@ -107,7 +101,7 @@ impl TendonDrive {
     /// Pre-tension `ū` (N).
     pub fn pretension(&self) -> f64 {
         match &self.inputs {
-            InputMap::Tendons { pretension, .. } => *pretension,
+            InputMap::Tendons(map) => map.pretension(),
             InputMap::Direct => 0.0,
         }
     }
@@ -134,7 +128,7 @@ impl TendonDrive {
 
     /// Fails unless the drive maps `inputs` controller inputs to `currents` tendon currents.
     fn check_request(&self, inputs: usize, currents: usize) -> Result<(), String> {
-        if !matches!(self.inputs, InputMap::Tendons { .. }) {
+        if !matches!(self.inputs, InputMap::Tendons(_)) {
             return Err("the rig needs tendon actuation".into());
         }
         if inputs != self.controls() || currents != self.tendons {
@@ -185,7 +179,7 @@ impl ShortfallMap {
         let wrench = inputs.wrench_map();
         let (p, m) = wrench.as_ref().map_or((0, 0), DMatrix::shape);
         let pretension = match inputs {
-            InputMap::Tendons { pretension, .. } => *pretension,
+            InputMap::Tendons(map) => map.pretension(),
             InputMap::Direct => 0.0,
         };
         Self {

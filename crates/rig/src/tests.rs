@@ -4,7 +4,7 @@
 use crate::estimate::{Calibration, Estimator};
 use crate::motor::{MotorModel, TendonGeometry};
 use crate::runner::{Envelope, Rig, RigConfig, TendonDrive};
-use actuation::{Actuation, Tendons, TensionLimits};
+use actuation::{Actuation, Tendons, TensionLimits, TensionMap};
 use dynamics::{Elasticity, MassModel, Model, SegmentModel};
 use hardware::bno055::{Bno055, EmulatedBno055};
 use hardware::dynamixel::{EmulatedBus, XdConfig, XdTendonMotors};
@@ -51,15 +51,12 @@ fn drive(model: &Model) -> TendonDrive {
         .actuation()
         .and_then(|a| a.p_mapping())
         .expect("tendons have P");
-    TendonDrive::new(
-        p,
-        1.0,
-        TensionLimits {
-            min: 0.1,
-            max: 100.0,
-        },
-        MotorModel::default(),
-    )
+    let limits = TensionLimits {
+        min: 0.1,
+        max: 100.0,
+    };
+    let map = TensionMap::new(p, 1.0, limits).expect("the rig's tendons");
+    TendonDrive::new(map, MotorModel::default())
 }
 
 /// A rig over in-memory devices, the IMU reporting `tilt` (rad about the base y axis).

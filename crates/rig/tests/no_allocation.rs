@@ -2,7 +2,7 @@
 //! and device side alike (the emulated devices answer on the calling thread).
 #![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
 
-use actuation::{Actuation, Tendons, TensionLimits};
+use actuation::{Actuation, Tendons, TensionLimits, TensionMap};
 use dynamics::{Elasticity, MassModel, Model, SegmentModel};
 use hardware::bno055::{Bno055, EmulatedBno055};
 use hardware::dynamixel::{EmulatedBus, XdConfig, XdTendonMotors};
@@ -121,7 +121,8 @@ fn rig() -> Rig<Motors, Imu> {
         min: 0.1,
         max: 100.0,
     };
-    let drive = TendonDrive::new(p, 1.0, limits, MotorModel::default());
+    let map = TensionMap::new(p, 1.0, limits).expect("the rig's tendons");
+    let drive = TendonDrive::new(map, MotorModel::default());
     let reference = Trajectory::MinimumJerk {
         from: DVector::zeros(3),
         to: DVector::from_vec(vec![0.1, -0.05, 0.001]),

@@ -1,7 +1,7 @@
 //! The simulated robot (the twin): the true plant, how the controller's input reaches the
 //! actuators, and everything in which the true plant differs from the learning model.
 
-use actuation::TensionLimits;
+use actuation::{MAX_TENDONS, TensionLimits, TensionMap};
 use dynamics::{Model, Payload};
 use kinematics::{Chain, CoordinateMap, OutputMap, Parametrization, Real};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -18,84 +18,90 @@ pub const SHORTFALL_TOLERANCE: f64 = 1e-9;
 pub enum InputMap {
     /// `u = v` (direct actuation, e.g. the 2PCC's `A = [I₃, I₃]ᵀ`).
     Direct,
-    /// `u = clamp(ū 1 + P v, u_min, u_max)`: tendon tensions from `v = [τx, τy, fz]` with the
-    /// geometric `P = W⁺` and a uniform pre-tension `ū` (N). Pre-tension adds `fz = −m ū`
-    /// (tendons only pull), which the learning absorbs like any other repeatable force.
-    Tendons {
-        /// `P` (m × 3).
-        p: DMatrix<f64>,
-        /// Pre-tension `ū` (N).
-        pretension: f64,
-        /// Bounds on every tension (N).
-        limits: TensionLimits,
-    },
+    /// Tendon tensions from `v = [τx, τy, fz]` ([`TensionMap::tensions`]): `ū 1 + P v` with the
+    /// geometric `P = W⁺` and a uniform pre-tension `ū` (N) while that is within the limits;
+    /// beyond them the tensions within the limits that deliver `v` exactly (through the null
+    /// space of `W`: bending by one tendon alone), or, for a request no tensions can deliver,
+    /// as nearly as the limits allow. Pre-tension adds `fz = −m ū` (tendons only pull), which
+    /// the learning absorbs like any other repeatable force.
+    Tendons(TensionMap),
 }
 
 impl InputMap {
+    /// Tendon tensions from `v` through `P` (m × 3), pre-tension `ū` and `limits`.
+    pub fn tendons(
+        p: DMatrix<f64>,
+        pretension: f64,
+        limits: TensionLimits,
+    ) -> Result<Self, actuation::ActuationError> {
+        TensionMap::new(p, pretension, limits).map(InputMap::Tendons)
+    }
+
     /// Controller input dimension `p` for `m` actuators.
     pub fn controls(&self, actuators: usize) -> usize {
         match self {
             InputMap::Direct => actuators,
-            InputMap::Tendons { p, .. } => p.ncols(),
+            InputMap::Tendons(map) => map.p().ncols(),
         }
     }
 
-    /// Writes `u(v)` into `u` and returns whether any tension was clamped to a limit (which
-    /// need not cost wrench: see [`InputMap::shortfall`]).
+    /// The tendon map, `None` for direct actuation.
+    pub fn tension_map(&self) -> Option<&TensionMap> {
+        match self {
+            InputMap::Direct => None,
+            InputMap::Tendons(map) => Some(map),
+        }
+    }
+
+    /// Writes `u(v)` into `u` and returns whether any tension is held at a limit (which need
+    /// not cost wrench: see [`InputMap::shortfall`]). Dual parts of `v` carry through the
+    /// map's slope on its active set.
     pub fn apply<T: Real>(&self, v: &[T], u: &mut [T]) -> bool {
         match self {
             InputMap::Direct => {
                 u.copy_from_slice(v);
                 false
             }
-            InputMap::Tendons {
-                p,
-                pretension,
-                limits,
-            } => {
-                let mut saturated = false;
-                for (j, uj) in u.iter_mut().enumerate() {
-                    let mut x = T::from(*pretension);
-                    for (k, &vk) in v.iter().enumerate() {
-                        x += vk * T::from(p[(j, k)]);
-                    }
-                    *uj = if x.re() < limits.min {
-                        saturated = true;
-                        T::from(limits.min)
-                    } else if x.re() > limits.max {
-                        saturated = true;
-                        T::from(limits.max)
-                    } else {
-                        x
-                    };
+            InputMap::Tendons(map) => {
+                let request = [v[0].re(), v[1].re(), v[2].re()];
+                let mut tensions = [0.0; MAX_TENDONS];
+                let m = u.len();
+                let active = map.tensions(&request, &mut tensions[..m]);
+                let mut slope = [[0.0; 3]; MAX_TENDONS];
+                let moving = v.iter().any(|x| *x != T::from(x.re()));
+                if moving {
+                    map.slope(&active, &mut slope);
                 }
-                saturated
+                for (j, uj) in u.iter_mut().enumerate() {
+                    let mut x = T::from(tensions[j]);
+                    if moving {
+                        for (k, &vk) in v.iter().enumerate() {
+                            x += (vk - T::from(vk.re())) * T::from(slope[j][k]);
+                        }
+                    }
+                    *uj = x;
+                }
+                active.any_held()
             }
         }
     }
 
-    /// The wrench map `W` (p × m) whose pseudo-inverse is `P` (`W = P⁺ = (PᵀP)⁻¹Pᵀ`, so
-    /// `W P = I`): the wrench `[τx, τy, fz]` that tensions `u` deliver is `W u`. `None` for
-    /// direct actuation (and for a `P` without full column rank).
+    /// The wrench map `W` (p × m) whose pseudo-inverse is `P` (`W P = I`): the wrench
+    /// `[τx, τy, fz]` that tensions `u` deliver is `W (u − ū 1)`. `None` for direct actuation.
     pub fn wrench_map(&self) -> Option<DMatrix<f64>> {
-        match self {
-            InputMap::Direct => None,
-            InputMap::Tendons { p, .. } => (p.transpose() * p)
-                .try_inverse()
-                .map(|inv| inv * p.transpose()),
-        }
+        self.tension_map().map(|map| map.wrench_map().clone())
     }
 
     /// What the applied actuator inputs `u` fall short of the requested `v` by:
     /// `v − W (u − ū 1)` (N·m, N·m, N for tendons), i.e. the part of the request the tension
-    /// limits cost. Zero wherever no limit is active (`W P = I`), and always zero for direct
-    /// actuation, which never saturates.
+    /// limits cost. Zero for every realisable request, and always zero for direct actuation,
+    /// which never saturates.
     pub fn shortfall(&self, v: &[f64], u: &[f64]) -> DVector<f64> {
         let requested = DVector::from_column_slice(v);
-        match (self, self.wrench_map()) {
-            (InputMap::Tendons { pretension, .. }, Some(w)) if w.ncols() == u.len() => {
-                let above = DVector::from_iterator(u.len(), u.iter().map(|&x| x - pretension));
-                requested - w * above
+        match self.tension_map() {
+            Some(map) if map.tendons() == u.len() => {
+                let delivered = map.delivered(u);
+                requested - DVector::from_column_slice(delivered.as_slice())
             }
             _ => requested * 0.0,
         }
@@ -112,15 +118,17 @@ impl InputMap {
     pub fn offset(&self, actuators: usize) -> Vec<f64> {
         match self {
             InputMap::Direct => vec![0.0; actuators],
-            InputMap::Tendons { pretension, .. } => vec![*pretension; actuators],
+            InputMap::Tendons(map) => vec![map.pretension(); actuators],
         }
     }
 
-    /// The linear part `∂u/∂v` (m × p) away from saturation.
+    /// The linear part `∂u/∂v` (m × p) away from the limits (`P`). Within the realisable set
+    /// the wrench `A u` responds to `v` through `A P` even where a limit holds a tendon
+    /// (the others take its share through the null space of `W`).
     pub fn gain(&self, actuators: usize) -> DMatrix<f64> {
         match self {
             InputMap::Direct => DMatrix::identity(actuators, actuators),
-            InputMap::Tendons { p, .. } => p.clone(),
+            InputMap::Tendons(map) => map.p().clone(),
         }
     }
 }

@@ -20,11 +20,7 @@ mod input_map {
             0.0, -k, -0.25,
             k, 0.0, -0.25,
         ]);
-        InputMap::Tendons {
-            p,
-            pretension: 1.0,
-            limits: TensionLimits { min: 0.1, max },
-        }
+        InputMap::tendons(p, 1.0, TensionLimits { min: 0.1, max }).expect("a valid tendon map")
     }
 
     #[test]

@@ -25,9 +25,9 @@ pub use hw::{HwRequest, emulate, hw_command};
 pub use progress::{Reporter, SweepReporter};
 pub use softilc_experiment::{
     ControllerSetup, EnergyReport, HardwareTarget, InitialInput, ModelReport,
-    OUT_OF_REACH_FRACTION, ReportError, RunObserver, Scenario, Silent, Sweep, SweepCell,
-    SweepError, SweepObserver, TwinPlant, emulated_arm, evaluate, load_scenario, load_sweep,
-    out_of_reach, reference_beyond_limits, tendon_drive,
+    ReportError, RunObserver, Scenario, Silent, Sweep, SweepCell, SweepError, SweepObserver,
+    TwinPlant, emulated_arm, evaluate, load_scenario, load_sweep, out_of_reach,
+    reference_reach, tendon_drive,
 };
 pub use softilc_files::{
     AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, EmulatorSummary,

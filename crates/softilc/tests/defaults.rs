@@ -64,9 +64,10 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
         (0.005, StopMeasure::Rms, 10)
     );
     match s.input_map() {
-        InputMap::Tendons {
-            pretension, limits, ..
-        } => assert_eq!((pretension, limits.min, limits.max), (1.0, 0.1, 100.0)),
+        InputMap::Tendons(map) => assert_eq!(
+            (map.pretension(), map.limits().min, map.limits().max),
+            (1.0, 0.1, 100.0)
+        ),
         InputMap::Direct => panic!("the rig twin has tendons"),
     }
     assert!(s.spec.controller.q_filter_hz.is_none() && s.spec.controller.lambda.is_none());

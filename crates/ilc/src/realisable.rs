@@ -1,0 +1,160 @@
+//! Inputs the tendons can give: every learned input is replaced, sample by sample, by the
+//! realisable wrench nearest it in the metric of the output it moves (constrained ILC by
+//! projection, docs/learning.md "Inputs the tendons can give").
+
+use crate::error::LawError;
+use crate::model::LearningModel;
+use crate::plant::TrialData;
+use actuation::{TensionLimits, TensionMap};
+use dynamics::Data;
+use nalgebra::{DMatrix, DVector, Matrix3};
+
+/// A projection moved a sample when it changed the input by more than this, relative to
+/// `1 + ‖v‖` (the tension map's own rounding is ~1e-12 relative).
+const MOVED: f64 = 1e-9;
+
+/// What making one update realisable cost.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Projection {
+    /// Samples whose update the projection changed (the limits cost the learning there).
+    pub samples: usize,
+    /// `max_k |v_k − v'_k|` per input component (N·m, N·m, N on tendons): what the limits
+    /// withheld of the update.
+    pub withheld_max: Vec<f64>,
+    /// Per output component, the share (0…1) of the update's output change `Gₖ (v_k − v_prev,k)`
+    /// that the projection removed, summed over the samples (`Gₖ = ∂h M⁻¹ A P`): near 1 where
+    /// the limits stop the learning from moving that output at all.
+    pub withheld_output_share: Vec<f64>,
+}
+
+impl LearningModel {
+    /// `∂ÿ/∂v = ∂h M⁻¹ A P` (outputs × p) at `(q, q̇)`: the output acceleration per unit of
+    /// controller input (`sample`, `time` name the state in errors).
+    pub fn output_acceleration_gain(
+        &self,
+        q: &[f64],
+        qdot: &[f64],
+        sample: usize,
+        time: f64,
+    ) -> Result<DMatrix<f64>, LawError> {
+        let mut data = Data::<f64>::new(&self.model);
+        let local = self.local(&mut data, q, qdot, sample, time)?;
+        Ok(&local.dh * &local.minv_a)
+    }
+
+    /// The tendon map `v → u` the plant applies, `None` for direct actuation.
+    pub fn tension_map(&self) -> Option<TensionMap> {
+        let (min, max) = self.tension_limits?;
+        let pretension = self.input_offset.iter().next().copied().unwrap_or(0.0);
+        TensionMap::new(
+            self.input_gain.clone(),
+            pretension,
+            TensionLimits { min, max },
+        )
+        .ok()
+    }
+
+    /// `inputs` with every sample replaced by the wrench the tendons deliver for it (the
+    /// nearest realisable one in the tension metric), for an input with no trial behind it
+    /// (the initial guess). Unchanged for direct actuation.
+    pub fn delivered_inputs(&self, inputs: &[DVector<f64>]) -> Vec<DVector<f64>> {
+        let Some(map) = self.tension_map() else {
+            return inputs.to_vec();
+        };
+        let mut u = vec![0.0; map.tendons()];
+        inputs
+            .iter()
+            .map(|v| {
+                map.tensions(v.as_slice(), &mut u);
+                DVector::from_column_slice(map.delivered(&u).as_slice())
+            })
+            .collect()
+    }
+
+    /// The update `next` made realisable: sample k becomes the realisable wrench nearest it in
+    /// the metric `Gₖᵀ W_y Gₖ` (`Gₖ = ∂h M⁻¹ A P` at the trial's state k, `W_y` = diag of
+    /// `weights`, else I): among the inputs the tendons can give, the one whose output
+    /// acceleration is nearest the update's. `previous` is the input `next` updates (for the
+    /// shares). With `follow_moments` the axial force first moves with the least compression
+    /// of the new moments (laws that do not learn it themselves; see docs/learning.md).
+    /// `None` for direct actuation (nothing to project).
+    pub fn realisable_update(
+        &self,
+        trial: &TrialData,
+        previous: &[DVector<f64>],
+        next: &[DVector<f64>],
+        weights: Option<&DVector<f64>>,
+        follow_moments: bool,
+    ) -> Result<Option<(Vec<DVector<f64>>, Projection)>, LawError> {
+        let Some(map) = self.tension_map() else {
+            return Ok(None);
+        };
+        let mut data = Data::<f64>::new(&self.model);
+        let outputs = trial.y.first().map_or(0, DVector::len);
+        let weights = weights
+            .cloned()
+            .unwrap_or_else(|| DVector::from_element(outputs, 1.0));
+        let mut projected = Vec::with_capacity(next.len());
+        let mut cost = Projection {
+            samples: 0,
+            withheld_max: vec![0.0; 3],
+            withheld_output_share: vec![0.0; outputs],
+        };
+        let (mut withheld, mut intended) = (vec![0.0; outputs], vec![0.0; outputs]);
+        for (k, v) in next.iter().enumerate() {
+            let state = k.min(trial.q.len().saturating_sub(1));
+            let (q, qdot) = (trial.q[state].as_slice(), trial.qdot[state].as_slice());
+            let time = trial.time.get(state).copied().unwrap_or(0.0);
+            let local = self.local(&mut data, q, qdot, state, time)?;
+            let gain: DMatrix<f64> = &local.dh * &local.minv_a;
+            let metric = output_metric(&gain, &weights);
+            // The axial force is learned relative to the least compression the moments need
+            // (tendons only pull: bending compresses); it follows the moments as they change.
+            let mut candidate = v.clone();
+            if let Some(p) = previous.get(k).filter(|_| follow_moments) {
+                candidate[2] += map.least_compression([v[0], v[1]])
+                    - map.least_compression([p[0], p[1]]);
+            }
+            let nearest = map.nearest_realisable(candidate.as_slice(), &metric);
+            let out = DVector::from_column_slice(nearest.as_slice());
+            let cut = v - &out;
+            let step = previous.get(k).map_or_else(|| v.clone(), |p| v - p);
+            for (i, wanted) in (&gain * step).iter().enumerate() {
+                intended[i] += wanted.abs();
+            }
+            if cut.norm() > MOVED * (1.0 + v.norm()) {
+                cost.samples += 1;
+                for (m, c) in cost.withheld_max.iter_mut().zip(cut.iter()) {
+                    *m = m.max(c.abs());
+                }
+                for (i, lost) in (&gain * &cut).iter().enumerate() {
+                    withheld[i] += lost.abs();
+                }
+            }
+            projected.push(out);
+        }
+        for (i, share) in cost.withheld_output_share.iter_mut().enumerate() {
+            *share = if intended[i] > 0.0 {
+                (withheld[i] / intended[i]).min(1.0)
+            } else {
+                0.0
+            };
+        }
+        Ok(Some((projected, cost)))
+    }
+}
+
+/// `Gᵀ diag(w) G` (3 × 3), made definite by a floor of 1e-9 of its trace (an output the
+/// input cannot move then weighs nothing, the input's own size decides).
+fn output_metric(gain: &DMatrix<f64>, weights: &DVector<f64>) -> Matrix3<f64> {
+    let mut metric = Matrix3::<f64>::zeros();
+    for r in 0..3 {
+        for c in 0..3 {
+            metric[(r, c)] = (0..gain.nrows())
+                .map(|i| weights.get(i).copied().unwrap_or(1.0) * gain[(i, r)] * gain[(i, c)])
+                .sum::<f64>();
+        }
+    }
+    let floor = 1e-9 * metric.trace().max(f64::MIN_POSITIVE);
+    metric + Matrix3::identity() * floor
+}
