@@ -5,8 +5,12 @@
 //! - `experiment NAME|all [--quiet] [--emulated | --port P --imu I]`: replays
 //!   `scenarios/NAME.ron` with `softilc run`: on the simulated twin (results in `out/NAME/`),
 //!   through the emulated devices (`out/NAME-emulated/`) or on the rig (`out/NAME-rig/`).
+//!   `experiment NAME` exits with `softilc run`'s status (0 converged, 1 error, 3 not
+//!   converged); `experiment all` regenerates the results, in which a controller that does
+//!   not converge is a result (the speed series' fastest durations do not, by design): it
+//!   names those and exits 0, and exits 1 if any scenario ended with an error.
 //! - `sweep NAME [--jobs N] [--quiet]`: runs `scenarios/sweeps/NAME.ron` with `softilc sweep`
-//!   (results in `out/sweep-NAME/`: summary.json, table.md, heat maps).
+//!   (results in `out/sweep-NAME/`: summary.json, table.md, heat maps), with its status.
 //!
 //! A thin orchestrator: it does not link the model. Every task that runs something first
 //! builds the `softilc` binary in the dev profile, the profile the tests use, with the features
@@ -18,7 +22,11 @@
 
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, ExitCode};
+
+/// `softilc run`'s status for a run whose every trial ran but whose controller did not
+/// converge (`softilc --help`: 0 converged, 1 error, 2 usage, 3 not converged).
+const NOT_CONVERGED: i32 = 3;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -91,7 +99,8 @@ fn ron_stems(folder: &str) -> Result<Vec<String>> {
     Ok(names)
 }
 
-fn experiment() -> Result<()> {
+/// `cargo xtask experiment`: its exit status (see the module's documentation).
+fn experiment() -> Result<ExitCode> {
     let args: Vec<String> = std::env::args().skip(2).collect();
     let quiet = args.iter().any(|a| a == "--quiet");
     // Hardware flags go to `softilc run` as given: --emulated, or --port P --imu I.
@@ -142,34 +151,53 @@ fn experiment() -> Result<()> {
     names.sort_by_key(|n| std::cmp::Reverse(costs.get(n).copied().unwrap_or(0)));
     let queue = std::sync::Mutex::new(names.iter());
     let failed = std::sync::Mutex::new(Vec::new());
+    let not_converged = std::sync::Mutex::new(Vec::new());
+    let push = |list: &std::sync::Mutex<Vec<String>>, name: &str| {
+        if let Ok(mut l) = list.lock() {
+            l.push(name.to_owned());
+        }
+    };
     std::thread::scope(|scope| {
         for _ in 0..workers.min(names.len()) {
             scope.spawn(|| {
                 // The lock is taken and released inside `next`, never held across a run.
                 let next = || queue.lock().ok().and_then(|mut q| q.next());
                 while let Some(n) = next() {
-                    if let Err(e) = run_one(&bin, n, quiet, names.len() > 1, &hardware) {
-                        eprintln!("{n}: {e:#}");
-                        if let Ok(mut f) = failed.lock() {
-                            f.push(n.clone());
+                    match run_one(&bin, n, quiet, names.len() > 1, &hardware) {
+                        Ok(true) => {}
+                        Ok(false) => push(&not_converged, n),
+                        Err(e) => {
+                            eprintln!("{n}: {e:#}");
+                            push(&failed, n);
                         }
                     }
                 }
             });
         }
     });
-    let failed = failed
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let take = |list: std::sync::Mutex<Vec<String>>| {
+        let mut l = list
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        l.sort();
+        l
+    };
+    let (failed, not_converged) = (take(failed), take(not_converged));
     eprintln!(
         "{} scenario(s) in {:.1} s; results in out/",
         names.len(),
         start.elapsed().as_secs_f64()
     );
+    if !not_converged.is_empty() {
+        eprintln!("not converged: {}", not_converged.join(", "));
+    }
     if !failed.is_empty() {
         bail!("failed: {}", failed.join(", "));
     }
-    Ok(())
+    if name != "all" && !not_converged.is_empty() {
+        return Ok(ExitCode::from(NOT_CONVERGED as u8));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// A rough cost of each scenario (`softilc check --json`), to start the long ones first; a
@@ -200,8 +228,9 @@ fn cost_estimates(bin: &Path, names: &[String]) -> Result<std::collections::Hash
 
 /// `softilc run scenarios/NAME.ron --out out/NAME` (`out/NAME-emulated`, `out/NAME-rig` on
 /// hardware); with `pipe`, its stderr is passed on line by line (runs side by side), else it
-/// is the terminal's (a progress bar).
-fn run_one(bin: &Path, name: &str, quiet: bool, pipe: bool, hardware: &[String]) -> Result<()> {
+/// is the terminal's (a progress bar). Whether the scenario's controller converged; an error
+/// for any status but 0 and [`NOT_CONVERGED`].
+fn run_one(bin: &Path, name: &str, quiet: bool, pipe: bool, hardware: &[String]) -> Result<bool> {
     use std::io::BufRead;
     let out = match hardware.first().map(String::as_str) {
         None => format!("out/{name}"),
@@ -230,10 +259,11 @@ fn run_one(bin: &Path, name: &str, quiet: bool, pipe: bool, hardware: &[String])
         }
     }
     let status = child.wait().context("waiting for the run")?;
-    if !status.success() {
-        bail!("softilc run failed ({status})");
+    match status.code() {
+        Some(0) => Ok(true),
+        Some(NOT_CONVERGED) => Ok(false),
+        _ => bail!("softilc run failed ({status})"),
     }
-    Ok(())
 }
 
 /// The shipped sweeps (`scenarios/sweeps/*.ron`), by name.
@@ -242,8 +272,8 @@ fn sweep_names() -> Result<Vec<String>> {
 }
 
 /// `cargo xtask sweep NAME [--jobs N] [--quiet]`: `softilc sweep scenarios/sweeps/NAME.ron
-/// --out out/sweep-NAME`.
-fn sweep() -> Result<()> {
+/// --out out/sweep-NAME`, with its exit status.
+fn sweep() -> Result<ExitCode> {
     let args: Vec<String> = std::env::args().skip(2).collect();
     let mut passed: Vec<String> = Vec::new();
     let mut positional = Vec::new();
@@ -283,10 +313,14 @@ fn sweep() -> Result<()> {
         .current_dir(root())
         .status()
         .with_context(|| format!("running {}", bin.display()))?;
-    if !status.success() {
-        bail!("softilc sweep failed ({status})");
+    match status.code() {
+        Some(0) => Ok(ExitCode::SUCCESS),
+        Some(code) => {
+            eprintln!("softilc sweep failed ({status})");
+            Ok(ExitCode::from(u8::try_from(code).unwrap_or(1)))
+        }
+        None => bail!("softilc sweep failed ({status})"),
     }
-    Ok(())
 }
 
 /// `softilc results --markdown docs/results.md` (every run's and the shipped sweeps'
@@ -297,7 +331,18 @@ fn results() -> Result<()> {
     run_softilc(&bin, &["index", "--markdown", "docs/results.md", "out"])
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
+    match task() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn task() -> Result<ExitCode> {
+    let done = |result: Result<()>| result.map(|()| ExitCode::SUCCESS);
     let task = std::env::args().nth(1).unwrap_or_default();
     match task.as_str() {
         "ci" => {
@@ -310,11 +355,11 @@ fn main() -> Result<()> {
                 "-D",
                 "warnings",
             ])?;
-            cargo(&["test", "--workspace"])
+            done(cargo(&["test", "--workspace"]))
         }
-        "robots" => robots(),
+        "robots" => done(robots()),
         "experiment" => experiment(),
-        "results" => results(),
+        "results" => done(results()),
         "sweep" => sweep(),
         other => bail!("unknown task {other:?}; tasks: ci, robots, experiment, sweep, results"),
     }

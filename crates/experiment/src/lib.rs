@@ -44,7 +44,7 @@ pub use hardware::{
     HardwareTarget, MotorBus, calibrate, emulated_arm, tendon_drive, write_calibration,
 };
 pub use model_report::{EnergyReport, ModelReport, ReportError, evaluate};
-pub use plan::{ControllerSetup, InitialInput, Scenario, Target, load_scenario};
+pub use plan::{ControllerSetup, InitialInput, Plan, Scenario, Target, load_scenario};
 pub use reach::{OUT_OF_REACH_FRACTION, out_of_reach, reference_beyond_limits};
 pub use run::{RunObserver, RunOptions, Silent, run_scenario};
 pub use speed_series::run_speed_series;

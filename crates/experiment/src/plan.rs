@@ -5,7 +5,7 @@ use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
 use ilc::{
     FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, OutputGain, PdGains,
-    PointwiseGain, StopMeasure, StopRule, TrialDomainGain,
+    PointwiseGain, StopMeasure, StopRule, TrialDomainGain, initial_guess,
 };
 use kinematics::CoordinateMap;
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -75,10 +75,10 @@ impl Scenario {
     pub fn from_spec(spec: ScenarioSpec, path: &Path) -> Result<Scenario, ScenarioError> {
         let load = |file: &str| {
             let robot_path = path.parent().unwrap_or(Path::new(".")).join(file);
-            load_robot(&robot_path).map_err(|source| ScenarioError::Robot {
+            load_robot(&robot_path).map_err(|cause| ScenarioError::Robot {
                 path: path.to_owned(),
                 robot: file.to_owned(),
-                source,
+                cause,
             })
         };
         let robot = load(&spec.robot)?;
@@ -225,6 +225,7 @@ impl Scenario {
         check_actuated(&self.robot)?;
         spec.check_initial_q(self.robot.model.dof())?;
         spec.stop.check().map_err(|e| e.within("stop"))?;
+        self.checked_q_filter(spec.simulation.sample_period)?;
         let plant_dof = self.plant_robot.as_ref().unwrap_or(&self.robot).model.dof();
         (spec.plant.check(outputs, plant_dof)).map_err(|e| e.within("plant"))?;
         self.checked_twin().map(|_| ())
@@ -600,11 +601,107 @@ impl Scenario {
     pub fn lambda(&self) -> f64 {
         self.spec.controller.lambda.unwrap_or(1.0)
     }
+}
 
-    /// The Q-filter of the controller, at the twin's control period (s).
-    pub fn q_filter(&self, sample_period: f64) -> Option<ilc::QFilter> {
-        let hz = self.spec.controller.q_filter_hz?;
-        ilc::QFilter::new(hz, sample_period)
+/// What a run is built from before its first trial: everything a run can refuse before any
+/// trial (the twin, the Q-filter, each controller's `u₀`) is refused here, so `softilc check`
+/// refuses it too.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The simulated plant.
+    pub twin: Twin,
+    /// The reference trajectory.
+    pub trajectory: Trajectory,
+    /// The reference sampled at the twin's control period.
+    pub reference: ilc::Reference,
+    /// The learning model as the trials on the target see the input.
+    pub model: LearningModel,
+    /// The controllers that run on the target.
+    pub controllers: Vec<ControllerSetup>,
+    /// Each controller's `u₀`; `None` for one that starts from the PD baseline's trial (known
+    /// once that trial has run).
+    pub first_inputs: Vec<Option<Vec<DVector<f64>>>>,
+    /// The Q-filter at the twin's control period, if the controller has one.
+    pub q_filter: Option<ilc::QFilter>,
+    /// The inertia bound of each controller's gain (eq. 24).
+    pub inertia_bounds: Vec<f64>,
+}
+
+impl Scenario {
+    /// The plan of a run on `target`, or why the run would stop before its first trial (at
+    /// the field at fault, as [`load_scenario`]'s errors).
+    pub fn plan(&self, target: Target) -> Result<Plan, ScenarioError> {
+        let invalid = |e: CheckError| ScenarioError::invalid(&self.path, &self.spec.spans, e);
+        let twin = self.checked_twin().map_err(invalid)?;
+        let q_filter = self
+            .checked_q_filter(twin.settings.sample_period)
+            .map_err(invalid)?;
+        let reference = self.sampled_reference(&twin);
+        let model = self.learning_model_on(target);
+        let controllers = self.controllers_on(target);
+        let first_inputs = (controllers.iter().enumerate())
+            .map(|(i, c)| match c.initial_guess {
+                InitialInput::Model(guess) => initial_guess(guess, &model, &reference)
+                    .map(Some)
+                    .map_err(|e| {
+                        invalid(CheckError::at(
+                            self.guess_field(i),
+                            format!(
+                                "controller {}: initial guess {}: {e}",
+                                c.name,
+                                c.initial_guess.keyword()
+                            ),
+                        ))
+                    }),
+                InitialInput::Baseline => Ok(None),
+            })
+            .collect::<Result<_, _>>()?;
+        let desired = model
+            .desired_configurations(&reference)
+            .map(|[q, _, _]| q)
+            .unwrap_or_else(|_| reference.y.clone());
+        let inertia_bounds = (controllers.iter())
+            .map(|c| c.inertia_bound(&model, &desired))
+            .collect();
+        Ok(Plan {
+            trajectory: self.trajectory(),
+            inertia_bounds,
+            twin,
+            reference,
+            model,
+            controllers,
+            first_inputs,
+            q_filter,
+        })
+    }
+
+    /// Where controller `index`'s initial guess is written: the variant's own, else the
+    /// scenario controller's.
+    fn guess_field(&self, index: usize) -> String {
+        match index.checked_sub(1) {
+            Some(v) if self.spec.variants[v].initial_guess.is_some() => {
+                format!("variants[{v}].initial_guess")
+            }
+            _ => "controller.initial_guess".to_owned(),
+        }
+    }
+
+    /// The Q-filter at `sample_period` (s), refused where its cut-off is no frequency below
+    /// Nyquist (a filter that cannot be built is not silently left out).
+    fn checked_q_filter(&self, sample_period: f64) -> Result<Option<ilc::QFilter>, CheckError> {
+        let Some(hz) = self.spec.controller.q_filter_hz else {
+            return Ok(None);
+        };
+        match ilc::QFilter::new(hz, sample_period) {
+            Some(filter) => Ok(Some(filter)),
+            None => Err(CheckError::at(
+                "controller.q_filter_hz",
+                format!(
+                    "controller.q_filter_hz: {hz} Hz is not between 0 and the Nyquist frequency {} Hz of the {sample_period} s sample period",
+                    0.5 / sample_period
+                ),
+            )),
+        }
     }
 }
 
@@ -615,6 +712,16 @@ pub enum Target {
     Twin,
     /// The rig, real or emulated.
     Rig,
+}
+
+impl Target {
+    /// The rig when `hardware`, else the twin.
+    pub fn on_hardware(hardware: bool) -> Target {
+        match hardware {
+            true => Target::Rig,
+            false => Target::Twin,
+        }
+    }
 }
 
 impl ControllerSetup {

@@ -2,12 +2,12 @@
 //! `summary.json` and a trace written as each trial ends.
 
 use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
-use crate::plan::{ControllerSetup, InitialInput, Scenario, Target};
+use crate::plan::{ControllerSetup, InitialInput, Plan, Scenario, Target};
 use crate::reach::{out_of_reach, reference_beyond_limits};
 use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
-use ilc::{IterationReport, Learner, PdGains, Plant, Reference, TrialData, initial_guess};
+use ilc::{IterationReport, Learner, PdGains, Plant, TrialData};
 use nalgebra::DVector;
 use softilc_files::{
     BaselineSummary, RigSummary, RunSummary, RunTraces, Summary, write_json_atomically,
@@ -47,6 +47,14 @@ pub trait RunObserver: Sync {
     fn iteration(&self, _scenario: &Scenario, _controller: &str, _report: &IterationReport) {}
     /// A line worth keeping (a warning, an outcome), already prefixed with the run's names.
     fn note(&self, _line: &str) {}
+    /// `controller` (a learning run, or `pd` for the PD baseline) stopped with `error`; by
+    /// default a [note](RunObserver::note).
+    fn controller_failed(&self, scenario: &Scenario, controller: &str, error: &str) {
+        self.note(&format!(
+            "{:>16} {controller:<16} stopped: {error}",
+            scenario.spec.name
+        ));
+    }
     /// `controller`'s learning ended; `summary` is as written to `out`.
     fn controller_finished(
         &self,
@@ -76,47 +84,18 @@ impl RunObserver for Silent {}
 /// What one run is made of, built once from the plan before any trial.
 struct RunSetup<'a> {
     scenario: &'a Scenario,
-    twin: sim::Twin,
-    trajectory: sim::Trajectory,
-    reference: Reference,
-    model: ilc::LearningModel,
-    controllers: Vec<ControllerSetup>,
-    /// The inertia bound of each controller's gain (eq. 24).
-    inertia_bounds: Vec<f64>,
+    plan: Plan,
     /// Samples where the reference needs more wrench than the limits allow.
     reference_beyond: usize,
 }
 
 impl<'a> RunSetup<'a> {
     fn new(scenario: &'a Scenario, on_hardware: bool) -> Result<Self> {
-        let twin = scenario
-            .twin()
-            .map_err(anyhow::Error::msg)
-            .with_context(|| format!("building the twin of {}", scenario.path.display()))?;
-        let reference = scenario.sampled_reference(&twin);
-        let target = if on_hardware {
-            Target::Rig
-        } else {
-            Target::Twin
-        };
-        let model = scenario.learning_model_on(target);
-        let controllers = scenario.controllers_on(target);
-        let desired = model
-            .desired_configurations(&reference)
-            .map(|[q, _, _]| q)
-            .unwrap_or_else(|_| reference.y.clone());
-        let inertia_bounds = (controllers.iter())
-            .map(|c| c.inertia_bound(&model, &desired))
-            .collect();
+        let plan = scenario.plan(Target::on_hardware(on_hardware))?;
         Ok(Self {
-            reference_beyond: reference_beyond_limits(scenario, &model, &reference),
-            trajectory: scenario.trajectory(),
+            reference_beyond: reference_beyond_limits(scenario, &plan.model, &plan.reference),
             scenario,
-            twin,
-            reference,
-            model,
-            controllers,
-            inertia_bounds,
+            plan,
         })
     }
 
@@ -125,9 +104,7 @@ impl<'a> RunSetup<'a> {
         Summary {
             scenario: self.scenario.spec.name.clone(),
             description: self.scenario.spec.description.clone(),
-            runs: self
-                .controllers
-                .iter()
+            runs: (self.plan.controllers.iter())
                 .map(|c| RunSummary {
                     controller: c.name.clone(),
                     initial_guess: c.initial_guess.keyword().to_owned(),
@@ -149,8 +126,8 @@ impl<'a> RunSetup<'a> {
     /// A fresh simulated plant for one job.
     fn twin_plant(&self) -> TwinPlant {
         TwinPlant {
-            twin: self.twin.clone(),
-            reference: self.trajectory.clone(),
+            twin: self.plan.twin.clone(),
+            reference: self.plan.trajectory.clone(),
             report_true_gain: !self.scenario.plant_is_model(),
         }
     }
@@ -167,11 +144,9 @@ enum Job {
 /// PD baseline comes first when a controller starts from its trial, else beside the learning.
 fn schedule(setup: &RunSetup) -> Vec<Vec<Job>> {
     let baseline = setup.scenario.baseline().map(Job::Baseline);
-    let baseline_first = setup
-        .controllers
-        .iter()
-        .any(|c| c.initial_guess == InitialInput::Baseline);
-    let learning = (0..setup.controllers.len()).map(Job::Learn);
+    let baseline_first =
+        (setup.plan.controllers.iter()).any(|c| c.initial_guess == InitialInput::Baseline);
+    let learning = (0..setup.plan.controllers.len()).map(Job::Learn);
     if baseline_first {
         vec![baseline.into_iter().collect(), learning.collect()]
     } else {
@@ -226,42 +201,41 @@ impl RunContext<'_> {
     }
 
     /// Controller `index`'s `u₀`, or why there is none.
-    fn first_input(&self, guess: InitialInput) -> Result<Vec<DVector<f64>>, String> {
-        let setup = self.setup;
-        match guess {
-            InitialInput::Model(guess) => initial_guess(guess, &setup.model, &setup.reference)
-                .map_err(|e| format!("initial guess: {e}")),
-            // The schedule runs the baseline before any controller that starts from it.
-            InitialInput::Baseline => {
-                let state = self.lock();
-                match (&state.pd_trial, &state.summary.pd_error) {
-                    (Some(trial), _) => Ok(trial.input.clone()),
-                    (None, Some(e)) => Err(format!(
-                        "initial guess: Baseline starts from the PD baseline's trial, which failed: {e}"
-                    )),
-                    (None, None) => Err(
-                        "initial guess: Baseline starts from the PD baseline's trial, which did not run"
-                            .to_owned(),
-                    ),
-                }
-            }
+    fn first_input(&self, index: usize) -> Result<Vec<DVector<f64>>, String> {
+        if let Some(u0) = &self.setup.plan.first_inputs[index] {
+            return Ok(u0.clone());
+        }
+        // The schedule runs the baseline before any controller that starts from it.
+        let state = self.lock();
+        match (&state.pd_trial, &state.summary.pd_error) {
+            (Some(trial), _) => Ok(trial.input.clone()),
+            (None, Some(e)) => Err(format!(
+                "initial guess: Baseline starts from the PD baseline's trial, which failed: {e}"
+            )),
+            (None, None) => Err(
+                "initial guess: Baseline starts from the PD baseline's trial, which did not run"
+                    .to_owned(),
+            ),
         }
     }
 
     /// Controller `index`'s whole learning run.
     fn learn(&self, index: usize, plant: &mut dyn Plant) -> Result<()> {
         let setup = self.setup;
-        let controller = &setup.controllers[index];
+        let controller = &setup.plan.controllers[index];
         let name = controller.name.as_str();
         let trace_dir = self.out.join("traces").join(name);
         std::fs::create_dir_all(&trace_dir)
             .with_context(|| format!("creating {}", trace_dir.display()))?;
         remove_old_traces(&trace_dir)?;
-        let u0 = match self.first_input(controller.initial_guess) {
+        let u0 = match self.first_input(index) {
             Ok(u) => u,
-            Err(e) => return self.record(|s| s.summary.runs[index].error = Some(e)),
+            Err(e) => {
+                self.observer.controller_failed(setup.scenario, name, &e);
+                return self.record(|s| s.summary.runs[index].error = Some(e));
+            }
         };
-        let learner = self.learner(controller, setup.inertia_bounds[index]);
+        let learner = self.learner(controller, setup.plan.inertia_bounds[index]);
         let budget = setup.scenario.stop_rule().max_iterations.max(1);
         self.observer
             .controller_started(setup.scenario, name, budget);
@@ -277,8 +251,7 @@ impl RunContext<'_> {
         let converged = result.as_ref().is_ok_and(|o| o.converged);
         let error = result.err().map(|e| e.to_string());
         if let Some(e) = &error {
-            self.observer
-                .note(&format!("{:>16} {name:<16} stopped: {e}", self.name()));
+            self.observer.controller_failed(setup.scenario, name, e);
         }
         let unreachable = last_report
             .as_ref()
@@ -302,11 +275,11 @@ impl RunContext<'_> {
     fn learner(&self, controller: &ControllerSetup, inertia_bound: f64) -> Learner {
         let setup = self.setup;
         Learner {
-            model: setup.model.clone(),
+            model: setup.plan.model.clone(),
             law: controller.law.clone(),
-            reference: setup.reference.clone(),
+            reference: setup.plan.reference.clone(),
             stop: setup.scenario.stop_rule(),
-            q_filter: setup.scenario.q_filter(setup.twin.settings.sample_period),
+            q_filter: setup.plan.q_filter,
             lambda: setup.scenario.lambda(),
             inertia_bound,
         }
@@ -323,8 +296,8 @@ impl RunContext<'_> {
     ) -> Result<()> {
         let setup = self.setup;
         let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
-        write_trace(&path, &setup.reference, trial, input)?;
-        let trial_domain = setup.controllers[index].law.gain.is_trial_domain();
+        write_trace(&path, &setup.plan.reference, trial, input)?;
+        let trial_domain = setup.plan.controllers[index].law.gain.is_trial_domain();
         let plant_is_model = self.rig.is_none() && setup.scenario.plant_is_model() && !trial_domain;
         self.record(|state| {
             let run = &mut state.summary.runs[index];
@@ -359,19 +332,19 @@ impl RunContext<'_> {
     /// The PD baseline trial.
     fn baseline(&self, gains: PdGains, plant: &mut dyn Plant) -> Result<()> {
         let setup = self.setup;
-        let controls = setup.model.controls();
+        let controls = setup.plan.model.controls();
         let trial = ilc::pd_baseline(
             plant,
-            &setup.reference,
+            &setup.plan.reference,
             controls,
             gains,
             setup.scenario.lambda(),
         );
         match trial {
             Ok((m, trial)) => {
-                let zero = vec![DVector::zeros(controls); setup.reference.len()];
+                let zero = vec![DVector::zeros(controls); setup.plan.reference.len()];
                 let path = self.out.join("traces").join("pd.csv");
-                write_trace(&path, &setup.reference, &trial, &zero)?;
+                write_trace(&path, &setup.plan.reference, &trial, &zero)?;
                 self.observer.note(&format!(
                     "{:>16} {:<16} RMS {:.5}  max {:.5}",
                     self.name(),
@@ -391,11 +364,9 @@ impl RunContext<'_> {
                 })
             }
             Err(e) => {
-                self.observer.note(&format!(
-                    "{:>16} {:<16} PD baseline failed: {e}",
-                    self.name(),
-                    "pd"
-                ));
+                let message = format!("PD baseline failed: {e}");
+                self.observer
+                    .controller_failed(setup.scenario, "pd", &message);
                 self.record(|state| state.summary.pd_error = Some(e.to_string()))
             }
         }
@@ -426,7 +397,7 @@ fn run_on_twin(context: &RunContext, phases: &[Vec<Job>]) -> Vec<Result<()>> {
     let joined = |job: Job, result: std::thread::Result<Result<()>>| {
         result.unwrap_or_else(|panic| {
             let (who, index) = match job {
-                Job::Learn(i) => (context.setup.controllers[i].name.as_str(), Some(i)),
+                Job::Learn(i) => (context.setup.plan.controllers[i].name.as_str(), Some(i)),
                 Job::Baseline(_) => ("pd", None),
             };
             let message = format!("the {who} run panicked: {}", panic_message(&*panic));
@@ -541,7 +512,12 @@ pub fn run_scenario(
             }
         }
         Some(target) => {
-            let session = open_session(scenario, &setup.twin, target, options.interrupt.clone());
+            let session = open_session(
+                scenario,
+                &setup.plan.twin,
+                target,
+                options.interrupt.clone(),
+            );
             let session = session.inspect_err(|e| {
                 let mut st = state
                     .lock()
@@ -575,7 +551,7 @@ fn finish(
         return Err(e);
     }
     let traces = RunTraces {
-        reference: reference_trace(&setup.reference),
+        reference: reference_trace(&setup.plan.reference),
         last: state.last_trial.as_ref().map(trial_trace),
         pd: state.pd_trial.as_ref().map(trial_trace),
     };

@@ -1,6 +1,6 @@
 //! A scenario replayed at several durations.
 
-use crate::plan::Scenario;
+use crate::plan::{Scenario, Target};
 use crate::run::{RunObserver, RunOptions, run_scenario};
 use anyhow::{Context, Result};
 use softilc_files::{SpeedPoint, SpeedSeriesSummary, write_json_atomically};
@@ -25,11 +25,14 @@ pub fn run_speed_series(
     let path = out.join("summary.json");
     let save = |s: &SpeedSeriesSummary| write_json_atomically(&path, s);
     save(&series)?;
-    // Every retimed scenario is checked before the first run starts.
+    // Every retimed scenario is checked, and its plan built, before the first run starts.
     let retimed: Vec<(f64, Scenario)> = durations
         .iter()
         .map(|&d| scenario.with_duration(d).map(|s| (d, s)))
         .collect::<Result<_, _>>()?;
+    for (_, s) in &retimed {
+        s.plan(Target::on_hardware(options.hardware.is_some()))?;
+    }
     let mut failures = Vec::new();
     for (duration, retimed) in retimed {
         let folder = format!("duration-{duration}s");

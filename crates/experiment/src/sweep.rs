@@ -6,8 +6,8 @@ use crate::plan::{Scenario, load_scenario};
 use crate::run::{RunObserver, RunOptions, panic_message, run_scenario};
 use anyhow::{Context, Result};
 use softilc_files::{
-    AxisSummary, CellSummary, Overrides, RobotFileError, ScenarioError, Summary, SweepSpec,
-    SweepSummary, cell_spec, cell_text, describe_overrides, grid, plain, read_ron,
+    AxisSummary, CellSummary, FileKind, Overrides, RobotFileError, ScenarioError, Summary,
+    SweepSpec, SweepSummary, cell_spec, cell_text, describe_overrides, grid, plain, read_ron,
     write_json_atomically,
 };
 use std::path::{Path, PathBuf};
@@ -87,15 +87,16 @@ pub enum SweepError {
         /// What is wrong.
         message: String,
     },
-    /// A scenario it names could not be read.
-    #[error("{path}: scenario {scenario}: {source}")]
+    /// A scenario it names could not be read: the cause names the scenario file (with its
+    /// path from here), so the message holds it and it is not also the `source`.
+    #[error("{path}: {cause}")]
     Scenario {
         /// Sweep file.
         path: PathBuf,
         /// The scenario, as written.
         scenario: String,
         /// Cause.
-        source: Box<ScenarioError>,
+        cause: Box<ScenarioError>,
     },
     /// A cell's overrides do not apply, or give no valid scenario.
     #[error("{path}: cell {cell:?} of scenario {scenario} ({overrides}): {message}")]
@@ -115,7 +116,7 @@ pub enum SweepError {
 
 /// Reads a sweep file, loads its scenarios, and applies and checks every cell's overrides.
 pub fn load_sweep(path: &Path) -> Result<Sweep, SweepError> {
-    let spec: SweepSpec = read_ron(path)?;
+    let spec: SweepSpec = read_ron(path, FileKind::Sweep)?;
     let invalid = |message: String| SweepError::Invalid {
         path: path.to_owned(),
         message,
@@ -182,10 +183,10 @@ fn load_scenarios(spec: &SweepSpec, path: &Path) -> Result<Vec<(String, Scenario
     let base = path.parent().unwrap_or(Path::new("."));
     let mut scenarios: Vec<(String, Scenario)> = Vec::new();
     for file in &spec.scenarios {
-        let scenario = load_scenario(&base.join(file)).map_err(|source| SweepError::Scenario {
+        let scenario = load_scenario(&base.join(file)).map_err(|cause| SweepError::Scenario {
             path: path.to_owned(),
             scenario: file.clone(),
-            source: Box::new(source),
+            cause: Box::new(cause),
         })?;
         if let Some((other, _)) = scenarios
             .iter()

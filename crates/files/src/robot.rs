@@ -174,16 +174,40 @@ pub struct Robot {
     pub spec: RobotSpec,
 }
 
-/// Why a robot file could not be used.
+/// The kinds of softilc file, as errors name them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    /// A robot file.
+    Robot,
+    /// A scenario file.
+    Scenario,
+    /// A sweep file.
+    Sweep,
+}
+
+impl std::fmt::Display for FileKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            FileKind::Robot => "robot",
+            FileKind::Scenario => "scenario",
+            FileKind::Sweep => "sweep",
+        })
+    }
+}
+
+/// Why a robot, scenario or sweep file could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum RobotFileError {
-    /// The file could not be read.
-    #[error("cannot read robot file {path}: {source}")]
+    /// The file could not be read. The message holds the cause, which is therefore not also
+    /// the error's `source` (a `{:#}` chain would say it twice).
+    #[error("cannot read {kind} file {path}: {cause}")]
     Io {
+        /// What the file was to be.
+        kind: FileKind,
         /// File path.
         path: PathBuf,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The file is not valid RON for the schema.
     #[error("{path}:{line}:{column}: {message}")]
@@ -209,7 +233,7 @@ pub enum RobotFileError {
 
 /// Reads and checks a robot file.
 pub fn load_robot(path: &Path) -> Result<Robot, RobotFileError> {
-    let spec: RobotSpec = read_ron(path)?;
+    let spec: RobotSpec = read_ron(path, FileKind::Robot)?;
     spec.build().map_err(|message| RobotFileError::Invalid {
         path: path.to_owned(),
         message,
@@ -225,16 +249,21 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot, RobotFileError> {
     })
 }
 
-/// Reads and parses a RON file of any schema (errors name the file, line and column).
-pub fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RobotFileError> {
-    parse_ron(&read_text(path)?, path)
+/// Reads and parses a RON file of any schema (errors name the file, its `kind`, line and
+/// column).
+pub fn read_ron<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    kind: FileKind,
+) -> Result<T, RobotFileError> {
+    parse_ron(&read_text(path, kind)?, path)
 }
 
 /// A file's text.
-pub(crate) fn read_text(path: &Path) -> Result<String, RobotFileError> {
-    std::fs::read_to_string(path).map_err(|source| RobotFileError::Io {
+pub(crate) fn read_text(path: &Path, kind: FileKind) -> Result<String, RobotFileError> {
+    std::fs::read_to_string(path).map_err(|cause| RobotFileError::Io {
+        kind,
         path: path.to_owned(),
-        source,
+        cause,
     })
 }
 

@@ -1,7 +1,7 @@
 //! Scenario files: a robot, how the true plant differs, the reference, the controller, the
 //! stopping rule and the baseline (schema in `docs/scenarios.md`).
 
-use crate::robot::{PayloadSpec, RobotFileError, parse_ron, read_text};
+use crate::robot::{FileKind, PayloadSpec, RobotFileError, parse_ron, read_text};
 use crate::spans::FieldSpans;
 use nalgebra::DVector;
 use serde::Deserialize;
@@ -952,15 +952,16 @@ pub enum ScenarioError {
     /// Reading or parsing failed.
     #[error(transparent)]
     File(#[from] RobotFileError),
-    /// The robot named by the scenario failed.
-    #[error("{path}: robot {robot}: {source}")]
+    /// The robot named by the scenario failed: the cause names the robot file (with its
+    /// path from here), so the message holds it and it is not also the `source`.
+    #[error("{path}: {cause}")]
     Robot {
         /// Scenario file.
         path: PathBuf,
-        /// Robot file.
+        /// Robot file, as the scenario writes it.
         robot: String,
         /// Cause.
-        source: RobotFileError,
+        cause: RobotFileError,
     },
     /// The contents are inconsistent.
     #[error("{path}: {message}")]
@@ -1008,7 +1009,7 @@ impl ScenarioError {
 /// Reads a scenario file into its spec, with where its fields are (robots are not loaded:
 /// see `softilc-experiment`).
 pub fn read_scenario_spec(path: &Path) -> Result<ScenarioSpec, RobotFileError> {
-    parse_scenario_spec(&read_text(path)?, path)
+    parse_scenario_spec(&read_text(path, FileKind::Scenario)?, path)
 }
 
 /// Parses a scenario file's text, as if read from `path`, with where its fields are.

@@ -25,9 +25,9 @@ pub use hw::{HwRequest, emulate, hw_command};
 pub use progress::{Reporter, SweepReporter};
 pub use softilc_experiment::{
     ControllerSetup, EnergyReport, HardwareTarget, InitialInput, ModelReport,
-    OUT_OF_REACH_FRACTION, ReportError, RunObserver, Scenario, Silent, Sweep, SweepCell,
-    SweepError, SweepObserver, TwinPlant, emulated_arm, evaluate, load_scenario, load_sweep,
-    out_of_reach, reference_beyond_limits, tendon_drive,
+    OUT_OF_REACH_FRACTION, Plan, ReportError, RunObserver, Scenario, Silent, Sweep, SweepCell,
+    SweepError, SweepObserver, Target, TwinPlant, emulated_arm, evaluate, load_scenario,
+    load_sweep, out_of_reach, reference_beyond_limits, tendon_drive,
 };
 pub use softilc_files::{
     AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, EmulatorSummary,
@@ -124,4 +124,70 @@ pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepSummary> 
         jobs: options.jobs,
     };
     softilc_experiment::run_sweep(sweep, &experiment, &reporter)
+}
+
+/// How a command ended, as its exit status says: 0 done, 1 error, 3 finished but not
+/// converged (2 is the command line's own usage error). `softilc --help` and the README
+/// ("Exit status") say the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Outcome {
+    /// Exit 0: a run's scenario controller converged (every point of a speed series did; a
+    /// sweep's every cell ran, whatever it converged to).
+    Done,
+    /// Exit 3: every trial ran, but the scenario's controller did not reach the tolerance in
+    /// `max_iterations` (at some duration of a speed series).
+    NotConverged,
+    /// Exit 1: the scenario's controller stopped with an error (a trial or an update failed,
+    /// a device fault, Ctrl-C), or a sweep cell ran no trial.
+    Error,
+}
+
+impl Outcome {
+    /// The exit status.
+    pub fn code(self) -> u8 {
+        match self {
+            Outcome::Done => 0,
+            Outcome::Error => 1,
+            Outcome::NotConverged => 3,
+        }
+    }
+
+    /// A run's: its scenario controller's (`runs[0]`). The variants are comparisons (the
+    /// shipped scenarios' `paper` variants do not converge by design): their outcomes are on
+    /// stderr and in `summary.json`, not in the status. On the rig a PD trial that failed is
+    /// a device fault (or Ctrl-C), an error too.
+    pub fn of_run(summary: &Summary) -> Outcome {
+        if summary.rig.is_some() && summary.pd_error.is_some() {
+            return Outcome::Error;
+        }
+        match summary.controller() {
+            Some(run) if run.error.is_none() && summary.complete => match run.converged {
+                true => Outcome::Done,
+                false => Outcome::NotConverged,
+            },
+            _ => Outcome::Error,
+        }
+    }
+
+    /// A speed series': the worst of its points'.
+    pub fn of_speed_series(series: &SpeedSeriesSummary) -> Outcome {
+        (series.speed_series.iter())
+            .map(|p| match (&p.error, p.converged) {
+                (Some(_), _) => Outcome::Error,
+                (None, true) => Outcome::Done,
+                (None, false) => Outcome::NotConverged,
+            })
+            .fold(Outcome::Done, Outcome::max)
+    }
+
+    /// A sweep's: it maps where a law converges, so its cells' outcomes are its table; an
+    /// error only where a cell ran no trial (it could not start, its first trial failed, it
+    /// panicked) or the sweep did not finish.
+    pub fn of_sweep(summary: &SweepSummary) -> Outcome {
+        let ran = |c: &CellSummary| c.done && (c.error.is_none() || c.iterations > 0);
+        match summary.complete && summary.cells.iter().all(ran) {
+            true => Outcome::Done,
+            false => Outcome::Error,
+        }
+    }
 }

@@ -24,11 +24,27 @@ fn write_line(line: std::fmt::Arguments) -> Result<()> {
     }
 }
 
+/// The exit codes, as `--help` shows them (the README's "Exit status" says the same).
+const EXIT_STATUS: &str = "\
+Exit status:
+  0  done; softilc run: the scenario's controller converged (at every duration of a speed
+     series); softilc sweep: every cell ran, whatever it converged to
+  1  error: a file or plan refused (what softilc check refuses), the scenario's controller
+     stopped with an error (a trial or an update failed, a device fault, Ctrl-C), any trial
+     on the rig failed, a sweep cell that ran no trial, an output not written; the reason is
+     on stderr, every controller's error with its name (also with --quiet)
+  2  the command line itself is wrong (usage)
+  3  softilc run: every trial ran, but the scenario's controller did not reach the tolerance
+     within max_iterations
+A scenario's variants are comparisons (the shipped `paper` variants do not converge by
+design): each one's outcome is on stderr and in summary.json, not in the status.";
+
 #[derive(Parser)]
 #[command(
     name = "softilc",
     version,
-    about = "Model, simulate and learn to control tendon-driven continuum soft robots"
+    about = "Model, simulate and learn to control tendon-driven continuum soft robots",
+    after_help = EXIT_STATUS
 )]
 struct Cli {
     #[command(subcommand)]
@@ -38,7 +54,9 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Load and validate scenario files without running them: one line each (robot, samples,
-    /// trials), or an error naming the file and field.
+    /// trials), or an error naming the file and field. It builds each run's plan (the twin,
+    /// every controller's initial input) as `softilc run` does, so it refuses what a run would
+    /// refuse before its first trial. Exits 1 if any file is refused.
     Check {
         /// Scenario files (RON).
         #[arg(required = true)]
@@ -103,6 +121,7 @@ enum Command {
         json: bool,
     },
     /// Run a scenario (RON) on its simulated twin: learning runs, PD baseline, results in --out.
+    #[command(after_help = EXIT_STATUS)]
     Run {
         /// Scenario file, e.g. scenarios/disturbance.ron.
         scenario: PathBuf,
@@ -117,6 +136,7 @@ enum Command {
     },
     /// Run a sweep (RON): its scenarios over a grid of overrides or named cases, one cell per
     /// run, cells side by side; summary.json, table.md, heat maps and cells/ in --out.
+    #[command(after_help = EXIT_STATUS)]
     Sweep {
         /// Sweep file, e.g. scenarios/sweeps/track-gains.ron.
         sweep: PathBuf,
@@ -311,12 +331,14 @@ struct ScenarioCheck {
 
 fn check(path: &std::path::Path) -> Result<ScenarioCheck> {
     let s = softilc::load_scenario(path)?;
+    // The plans `softilc run` builds before its first trial: on the twin (the rig's are its
+    // first controller's), at each duration of a speed series.
+    let plan = s.plan(softilc::Target::Twin)?;
+    for &duration in &s.spec.speed_series {
+        s.with_duration(duration)?.plan(softilc::Target::Twin)?;
+    }
     // As many as a trial has (both ends of the reference included).
-    let samples = s
-        .twin()
-        .map_err(anyhow::Error::msg)
-        .with_context(|| format!("building the twin of {}", path.display()))?
-        .samples(s.trajectory().duration());
+    let samples = plan.reference.len();
     let controllers = s.controllers().len();
     let baseline = s.baseline().is_some();
     let trials = controllers * s.spec.stop.max_iterations + usize::from(baseline);
@@ -357,10 +379,12 @@ fn robots(folder: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
-fn run(cli: Cli) -> Result<()> {
+/// Runs the command: what it ended with (an `Err` is an error, exit 1).
+fn run(cli: Cli) -> Result<softilc::Outcome> {
+    let done = |result: Result<()>| result.map(|()| softilc::Outcome::Done);
     match cli.command {
-        Command::Check { scenarios, json } => check_all(&scenarios, json),
-        Command::Robots { folder } => robots(&folder),
+        Command::Check { scenarios, json } => done(check_all(&scenarios, json)),
+        Command::Robots { folder } => done(robots(&folder)),
         Command::Index {
             markdown,
             scenarios,
@@ -368,7 +392,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let page = softilc::write_results_index(&markdown, &scenarios, &out)?;
             eprintln!("wrote {}", page.display());
-            Ok(())
+            Ok(softilc::Outcome::Done)
         }
         Command::Results {
             out,
@@ -378,7 +402,7 @@ fn run(cli: Cli) -> Result<()> {
             let text = softilc_report::results_markdown(&out, &scenarios)?;
             softilc_files::write_atomically(&markdown, text.as_bytes())?;
             eprintln!("wrote {}", markdown.display());
-            Ok(())
+            Ok(softilc::Outcome::Done)
         }
         Command::Model {
             robot,
@@ -386,15 +410,24 @@ fn run(cli: Cli) -> Result<()> {
             qdot,
             u,
             json,
-        } => model(&robot, &q, qdot.as_deref(), u.as_deref(), json),
+        } => done(model(&robot, &q, qdot.as_deref(), u.as_deref(), json)),
         Command::Emulate {
             robot,
             motor_fault,
             imu_fault,
             imu_mount,
             imu_noise,
-        } => emulate(&robot, motor_fault, imu_fault, &imu_mount, imu_noise),
-        Command::Hw { command } => softilc::hw_command(hw_request(command), &*interrupt_flag()?),
+        } => done(emulate(
+            &robot,
+            motor_fault,
+            imu_fault,
+            &imu_mount,
+            imu_noise,
+        )),
+        Command::Hw { command } => done(softilc::hw_command(
+            hw_request(command),
+            &*interrupt_flag()?,
+        )),
         Command::Sweep {
             sweep,
             out,
@@ -512,8 +545,14 @@ fn hw_request(command: HwCommand) -> softilc::HwRequest {
     }
 }
 
-/// `softilc sweep`: every cell, then one line of the outcome.
-fn run_sweep(file: &std::path::Path, out: PathBuf, jobs: Option<usize>, quiet: bool) -> Result<()> {
+/// `softilc sweep`: every cell, then one line of the outcome; a cell that ran no trial is
+/// said also when quiet.
+fn run_sweep(
+    file: &std::path::Path,
+    out: PathBuf,
+    jobs: Option<usize>,
+    quiet: bool,
+) -> Result<softilc::Outcome> {
     if jobs == Some(0) {
         anyhow::bail!("--jobs must be at least 1");
     }
@@ -524,6 +563,14 @@ fn run_sweep(file: &std::path::Path, out: PathBuf, jobs: Option<usize>, quiet: b
         options.jobs = jobs;
     }
     let summary = softilc::run_sweep(&sweep, &options)?;
+    for c in &summary.cells {
+        if let (Some(e), 0) = (&c.error, c.iterations) {
+            eprintln!(
+                "{}: cell {} {}: error: {e}",
+                summary.sweep, c.scenario, c.cell
+            );
+        }
+    }
     if !quiet {
         let converged = summary.cells.iter().filter(|c| c.converged).count();
         let stopped = summary.cells.iter().filter(|c| c.error.is_some()).count();
@@ -536,7 +583,7 @@ fn run_sweep(file: &std::path::Path, out: PathBuf, jobs: Option<usize>, quiet: b
             out.display()
         );
     }
-    Ok(())
+    Ok(softilc::Outcome::of_sweep(&summary))
 }
 
 /// `softilc run`: a scenario (or its speed series) on the twin or the rig.
@@ -545,7 +592,7 @@ fn run_scenario(
     out: PathBuf,
     quiet: bool,
     hardware: &HardwareArgs,
-) -> Result<()> {
+) -> Result<softilc::Outcome> {
     let scenario = softilc::load_scenario(file)?;
     let target = hardware.target()?;
     let interrupt = if target.is_some() {
@@ -567,25 +614,26 @@ fn run_scenario(
         if !quiet {
             print_speed_series(&series);
         }
-        return Ok(());
+        return Ok(softilc::Outcome::of_speed_series(&series));
     }
     let summary = softilc::run_scenario(&scenario, &options)?;
+    let outcome = softilc::Outcome::of_run(&summary);
     if !quiet {
         let last = summary.per_iteration().last().map_or(f64::NAN, |r| r.rms);
+        let controller = summary.controller().map_or("", |r| r.controller.as_str());
         eprintln!(
-            "{}: {} after {} iterations (RMS {:.5}); results in {}",
+            "{}: {} after {} iterations (RMS {last:.5}); results in {}",
             summary.scenario,
-            if summary.converged() {
-                "converged"
-            } else {
-                "not converged"
+            match outcome {
+                softilc::Outcome::Done => "converged".to_owned(),
+                softilc::Outcome::NotConverged => "not converged".to_owned(),
+                softilc::Outcome::Error => format!("{controller} stopped with an error"),
             },
             summary.iterations(),
-            last,
             out.display()
         );
     }
-    Ok(())
+    Ok(outcome)
 }
 
 fn print_speed_series(series: &softilc::SpeedSeriesSummary) {
@@ -596,6 +644,8 @@ fn print_speed_series(series: &softilc::SpeedSeriesSummary) {
             p.duration,
             if p.converged {
                 "converged"
+            } else if p.error.is_some() {
+                "stopped with an error"
             } else {
                 "not converged"
             },
@@ -611,10 +661,10 @@ fn print_speed_series(series: &softilc::SpeedSeriesSummary) {
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(outcome) => ExitCode::from(outcome.code()),
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            ExitCode::from(softilc::Outcome::Error.code())
         }
     }
 }

@@ -82,6 +82,8 @@ impl Progress {
 /// learning curve as it ends, and every figure and the page when the run ends.
 pub struct Reporter {
     quiet: bool,
+    /// Whether a controller that stops with an error is said, also when quiet.
+    errors: bool,
     bars: MultiProgress,
     progress: Mutex<HashMap<String, Progress>>,
     /// Held while a figure is drawn: two controllers never write the same file at once.
@@ -89,14 +91,35 @@ pub struct Reporter {
 }
 
 impl Reporter {
-    /// A reporter; `quiet` shows no progress and no notes (a figure that cannot be drawn is
-    /// still said).
+    /// A reporter; `quiet` shows no progress and no notes (a controller's error and a figure
+    /// that cannot be drawn are still said).
     pub fn new(quiet: bool) -> Self {
         Self {
             quiet,
+            errors: true,
             bars: MultiProgress::new(),
             progress: Mutex::new(HashMap::new()),
             drawing: Mutex::new(()),
+        }
+    }
+
+    /// A sweep cell's reporter: no progress, no notes, no errors (the sweep's line for the
+    /// cell says how it ended).
+    fn cell() -> Self {
+        Self {
+            errors: false,
+            ..Self::new(true)
+        }
+    }
+
+    /// A line on stderr, above the progress bars on a terminal.
+    fn say(&self, line: &str) {
+        if std::io::stderr().is_terminal() {
+            self.bars
+                .println(line)
+                .unwrap_or_else(|_| eprintln!("{line}"));
+        } else {
+            eprintln!("{line}");
         }
     }
 
@@ -130,15 +153,17 @@ impl RunObserver for Reporter {
     }
 
     fn note(&self, line: &str) {
-        if self.quiet {
-            return;
+        if !self.quiet {
+            self.say(line);
         }
-        if std::io::stderr().is_terminal() {
-            self.bars
-                .println(line)
-                .unwrap_or_else(|_| eprintln!("{line}"));
-        } else {
-            eprintln!("{line}");
+    }
+
+    fn controller_failed(&self, scenario: &Scenario, controller: &str, error: &str) {
+        if self.errors {
+            self.say(&format!(
+                "{:>16} {controller:<16} error: {error}",
+                scenario.spec.name
+            ));
         }
     }
 
@@ -196,7 +221,7 @@ impl SweepReporter {
 
 impl SweepObserver for SweepReporter {
     fn cell_observer(&self) -> Box<dyn RunObserver + '_> {
-        Box::new(Reporter::new(true))
+        Box::new(Reporter::cell())
     }
 
     fn cell_finished(&self, line: &str) {

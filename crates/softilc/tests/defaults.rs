@@ -146,7 +146,8 @@ fn a_reference_beyond_the_tension_limits_says_so_in_one_line() {
         .arg(&out)
         .output()
         .expect("runs");
-    assert!(run.status.success());
+    // Every trial ran and the learning stalled: finished, not converged.
+    assert_eq!(run.status.code(), Some(3));
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
             .expect("JSON");

@@ -24,8 +24,19 @@ impl Drop for Running {
     }
 }
 
+/// Held by the tests that talk to emulated devices in real time: side by side on two cores
+/// they can starve each other's serial exchanges past their timeouts.
+static DEVICES: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn devices() -> std::sync::MutexGuard<'static, ()> {
+    DEVICES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 #[test]
 fn emulate_prints_its_ports_and_hw_scan_finds_four_xd430s() {
+    let _devices = devices();
     let child = softilc()
         .arg("emulate")
         .stdout(Stdio::piped())
@@ -164,4 +175,30 @@ fn bad_hardware_arguments_get_clear_errors() {
         let err = String::from_utf8_lossy(&run.stderr);
         assert!(err.contains(expected), "{args:?}: {err}");
     }
+}
+
+/// Motors that fall silent in the first trial (calibration takes the first 3 s, the trial's
+/// settling starts then): the run is an error, said on stderr with `--quiet` too.
+#[test]
+fn motors_falling_silent_make_the_run_an_error() {
+    let _devices = devices();
+    let out = std::env::temp_dir().join(format!("softilc-silent-{}", std::process::id()));
+    let run = softilc()
+        .args(["run", "scenarios/disturbance.ron", "--out"])
+        .arg(&out)
+        .args(["--quiet", "--emulated", "--motor-fault", "silence@4.5"])
+        .output()
+        .expect("softilc runs");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("disturbance ilc")
+            && err.contains("error: iteration 0")
+            && err.contains("timeout"),
+        "{err}"
+    );
+    let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary written");
+    let summary: serde_json::Value = serde_json::from_str(&summary).expect("json");
+    let error = summary["runs"][0]["error"].as_str().unwrap_or_default();
+    assert!(error.contains("timeout"), "{error}");
 }

@@ -78,6 +78,20 @@ fn read_summary(out: &std::path::Path) -> serde_json::Value {
         .expect("JSON")
 }
 
+/// A run that finished exits 0 where its controller converged, else 3 (`softilc --help`).
+fn assert_finished(status: std::process::ExitStatus, out: &std::path::Path) {
+    let summary = read_summary(out);
+    let converged = match summary["speed_series"].as_array() {
+        Some(points) => points.iter().all(|p| p["converged"] == true),
+        None => summary["runs"][0]["converged"] == true,
+    };
+    assert_eq!(
+        status.code(),
+        Some(if converged { 0 } else { 3 }),
+        "{summary}"
+    );
+}
+
 fn short_track(dir: &std::path::Path, iterations: usize) -> PathBuf {
     let robot = repo().join("scenarios/robots/rig-delta-pcc.ron");
     let text = std::fs::read_to_string(repo().join("scenarios/track.ron"))
@@ -101,7 +115,7 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
     let scenario = short_track(&dir, 3);
     let out = dir.join("out");
     let status = run_quietly(&scenario, &out);
-    assert!(status.success());
+    assert_finished(status, &out);
     let summary = read_summary(&out);
     assert_eq!(summary["scenario"], "track");
     assert_eq!(summary["complete"], true);
@@ -158,10 +172,10 @@ fn a_run_writes_the_summary_and_a_trace_per_iteration() {
 fn a_shorter_run_into_the_same_folder_leaves_no_older_traces() {
     let dir = temp_dir("rerun");
     let out = dir.join("out");
-    assert!(run_quietly(&short_track(&dir, 3), &out).success());
+    assert_finished(run_quietly(&short_track(&dir, 3), &out), &out);
     assert!(out.join("traces/ilc/iteration-02.csv").exists());
     std::fs::write(out.join("traces/ilc/notes.txt"), "mine").expect("a user's file");
-    assert!(run_quietly(&short_track(&dir, 1), &out).success());
+    assert_finished(run_quietly(&short_track(&dir, 1), &out), &out);
     assert!(out.join("traces/ilc/iteration-00.csv").exists());
     assert!(!out.join("traces/ilc/iteration-01.csv").exists());
     assert!(!out.join("traces/ilc/iteration-02.csv").exists());
@@ -194,14 +208,15 @@ fn a_failing_run_keeps_what_it_recorded_and_says_why() {
     std::fs::write(&file, text).expect("write");
     let out = dir.join("out");
     let status = run_quietly(&file, &out);
-    assert!(
-        status.success(),
-        "a failed learning run is a result, not a crash"
+    assert_eq!(
+        status.code(),
+        Some(1),
+        "a controller that stopped is an error, the run's own bookkeeping is not lost"
     );
     let summary = read_summary(&out);
     assert_eq!(
         summary["complete"], true,
-        "a controller that failed is a finished run"
+        "a controller that failed is a finished run, not a crash"
     );
     let run = &summary["runs"][0];
     let error = run["error"].as_str().expect("the failure is recorded");
@@ -265,7 +280,7 @@ fn a_speed_series_replays_the_task_at_each_duration_into_its_own_folder() {
     .expect("write");
     let out = dir.join("out");
     let status = run_quietly(&file, &out);
-    assert!(status.success());
+    assert_finished(status, &out);
     let summary = read_summary(&out);
     assert_eq!(summary["complete"], true);
     let points = summary["speed_series"].as_array().expect("series");
@@ -330,17 +345,15 @@ fn progress_is_a_line_per_iteration_off_a_terminal_and_nothing_when_quiet() {
     let dir = temp_dir("progress");
     let scenario = short_track(&dir, 2);
     let run = |quiet: bool| {
+        let out = dir.join(if quiet { "quiet" } else { "loud" });
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_softilc"));
-        cmd.arg("run")
-            .arg(&scenario)
-            .arg("--out")
-            .arg(dir.join(if quiet { "quiet" } else { "loud" }));
+        cmd.arg("run").arg(&scenario).arg("--out").arg(&out);
         if quiet {
             cmd.arg("--quiet");
         }
-        let out = cmd.output().expect("runs");
-        assert!(out.status.success());
-        String::from_utf8(out.stderr).expect("utf-8")
+        let output = cmd.output().expect("runs");
+        assert_finished(output.status, &out);
+        String::from_utf8(output.stderr).expect("utf-8")
     };
     let loud = run(false);
     for line in [
