@@ -73,8 +73,8 @@ pub struct LearningOutcome {
 /// Why learning stopped before its rule said so.
 #[derive(Debug, thiserror::Error)]
 pub enum LearnError {
-    /// A trial failed.
-    #[error("iteration {iteration}: trial failed: {source}")]
+    /// A trial failed (the plant's message names the iteration, time and cause).
+    #[error("trial failed: {source}")]
     Plant {
         /// Iteration.
         iteration: usize,

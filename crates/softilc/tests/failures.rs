@@ -138,7 +138,7 @@ fn a_variant_that_diverges_is_named_and_leaves_the_status_to_the_controller() {
         .lines()
         .find(|l| l.contains("wild"))
         .unwrap_or_else(|| panic!("the variant's error is on stderr: {err}"));
-    assert!(line.contains("error: iteration"), "{line}");
+    assert!(line.contains("error: trial failed: iteration "), "{line}");
     assert!(!err.lines().any(|l| l.contains(" ilc ")), "{err}");
 }
 

@@ -254,7 +254,7 @@ fn cases_run_on_several_scenarios_and_a_failing_cell_is_recorded() {
         "one trial converges nowhere"
     );
     assert!(
-        row("sim-2pcc").contains("✗ (iteration 0: trial failed"),
+        row("sim-2pcc").contains("✗ (trial failed: iteration 0"),
         "{table}"
     );
     assert!(
