@@ -48,7 +48,7 @@ use std::sync::atomic::AtomicBool;
 pub struct RunOptions {
     /// Output folder (created).
     pub out: PathBuf,
-    /// No progress bar or lines.
+    /// No progress bar or lines (a controller's error is still said on stderr).
     pub quiet: bool,
     /// Run the trials on the rig or the emulators instead of the pure simulation.
     pub hardware: Option<HardwareTarget>,

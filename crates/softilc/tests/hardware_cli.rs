@@ -191,12 +191,9 @@ fn motors_falling_silent_make_the_run_an_error() {
         .expect("softilc runs");
     let err = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("disturbance ilc")
-            && err.contains("error: iteration 0")
-            && err.contains("timeout"),
-        "{err}"
-    );
+    // In trial 0 (`disturbance ilc error: trial failed: iteration 0, settling, …`), or in
+    // the calibration where a loaded machine is slow to reach the trial: an error either way.
+    assert!(err.contains("error: ") && err.contains("timeout"), "{err}");
     let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary written");
     let summary: serde_json::Value = serde_json::from_str(&summary).expect("json");
     let error = summary["runs"][0]["error"].as_str().unwrap_or_default();
