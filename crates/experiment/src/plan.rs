@@ -679,7 +679,7 @@ impl Scenario {
     /// scenario controller's.
     fn guess_field(&self, index: usize) -> String {
         match index.checked_sub(1) {
-            Some(v) if self.spec.variants[v].initial_guess.is_some() => {
+            Some(v) if (self.spec.variants.get(v)).is_some_and(|v| v.initial_guess.is_some()) => {
                 format!("variants[{v}].initial_guess")
             }
             _ => "controller.initial_guess".to_owned(),
