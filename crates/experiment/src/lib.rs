@@ -44,7 +44,7 @@ pub use hardware::{
     HardwareTarget, MotorBus, calibrate, emulated_arm, tendon_drive, write_calibration,
 };
 pub use model_report::{EnergyReport, ModelReport, ReportError, evaluate};
-pub use plan::{ControllerSetup, InitialInput, Scenario, Target, load_scenario};
+pub use plan::{ControllerSetup, InitialInput, Plan, Scenario, Target, load_scenario};
 pub use reach::{
     BeyondSample, ComponentErrors, OUT_OF_REACH_FRACTION, ReferenceReach, component_scale,
     out_of_reach, reference_reach,

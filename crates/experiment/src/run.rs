@@ -7,7 +7,7 @@ use crate::reach::{ComponentErrors, ReferenceReach, out_of_reach, reference_reac
 use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
-use ilc::{IterationReport, Learner, PdGains, Plant, Reference, TrialData, initial_guess};
+use ilc::{IterationReport, Learner, PdGains, Plant, Reference, TrialData};
 use nalgebra::DVector;
 use softilc_files::{
     BaselineSummary, RigSummary, RunSummary, RunTraces, Summary, write_json_atomically,
@@ -47,6 +47,14 @@ pub trait RunObserver: Sync {
     fn iteration(&self, _scenario: &Scenario, _controller: &str, _report: &IterationReport) {}
     /// A line worth keeping (a warning, an outcome), already prefixed with the run's names.
     fn note(&self, _line: &str) {}
+    /// `controller` (a learning run, or `pd` for the PD baseline) stopped with `error`; by
+    /// default a [note](RunObserver::note).
+    fn controller_failed(&self, scenario: &Scenario, controller: &str, error: &str) {
+        self.note(&format!(
+            "{:>16} {controller:<16} stopped: {error}",
+            scenario.spec.name
+        ));
+    }
     /// `controller`'s learning ended; `summary` is as written to `out`.
     fn controller_finished(
         &self,
@@ -81,6 +89,9 @@ struct RunSetup<'a> {
     reference: Reference,
     model: ilc::LearningModel,
     controllers: Vec<ControllerSetup>,
+    /// Each controller's `u₀` (`None`: from the PD baseline's trial).
+    first_inputs: Vec<Option<Vec<DVector<f64>>>>,
+    q_filter: Option<ilc::QFilter>,
     /// The inertia bound of each controller's gain (eq. 24).
     inertia_bounds: Vec<f64>,
     /// Where the reference's wrench is beyond the tendons (on the model).
@@ -89,34 +100,18 @@ struct RunSetup<'a> {
 
 impl<'a> RunSetup<'a> {
     fn new(scenario: &'a Scenario, on_hardware: bool) -> Result<Self> {
-        let twin = scenario
-            .twin()
-            .map_err(anyhow::Error::msg)
-            .with_context(|| format!("building the twin of {}", scenario.path.display()))?;
-        let reference = scenario.sampled_reference(&twin);
-        let target = if on_hardware {
-            Target::Rig
-        } else {
-            Target::Twin
-        };
-        let model = scenario.learning_model_on(target);
-        let controllers = scenario.controllers_on(target);
-        let desired = model
-            .desired_configurations(&reference)
-            .map(|[q, _, _]| q)
-            .unwrap_or_else(|_| reference.y.clone());
-        let inertia_bounds = (controllers.iter())
-            .map(|c| c.inertia_bound(&model, &desired))
-            .collect();
+        let plan = scenario.plan(Target::on_hardware(on_hardware))?;
         Ok(Self {
-            reach: reference_reach(&model, &reference),
-            trajectory: scenario.trajectory(),
+            reach: reference_reach(&plan.model, &plan.reference),
             scenario,
-            twin,
-            reference,
-            model,
-            controllers,
-            inertia_bounds,
+            twin: plan.twin,
+            trajectory: plan.trajectory,
+            reference: plan.reference,
+            model: plan.model,
+            controllers: plan.controllers,
+            first_inputs: plan.first_inputs,
+            q_filter: plan.q_filter,
+            inertia_bounds: plan.inertia_bounds,
         })
     }
 
@@ -167,10 +162,8 @@ enum Job {
 /// PD baseline comes first when a controller starts from its trial, else beside the learning.
 fn schedule(setup: &RunSetup) -> Vec<Vec<Job>> {
     let baseline = setup.scenario.baseline().map(Job::Baseline);
-    let baseline_first = setup
-        .controllers
-        .iter()
-        .any(|c| c.initial_guess == InitialInput::Baseline);
+    let baseline_first =
+        (setup.controllers.iter()).any(|c| c.initial_guess == InitialInput::Baseline);
     let learning = (0..setup.controllers.len()).map(Job::Learn);
     if baseline_first {
         vec![baseline.into_iter().collect(), learning.collect()]
@@ -226,25 +219,21 @@ impl RunContext<'_> {
     }
 
     /// Controller `index`'s `u₀`, or why there is none.
-    fn first_input(&self, guess: InitialInput) -> Result<Vec<DVector<f64>>, String> {
-        let setup = self.setup;
-        match guess {
-            InitialInput::Model(guess) => initial_guess(guess, &setup.model, &setup.reference)
-                .map_err(|e| format!("initial guess: {e}")),
-            // The schedule runs the baseline before any controller that starts from it.
-            InitialInput::Baseline => {
-                let state = self.lock();
-                match (&state.pd_trial, &state.summary.pd_error) {
-                    (Some(trial), _) => Ok(trial.input.clone()),
-                    (None, Some(e)) => Err(format!(
-                        "initial guess: Baseline starts from the PD baseline's trial, which failed: {e}"
-                    )),
-                    (None, None) => Err(
-                        "initial guess: Baseline starts from the PD baseline's trial, which did not run"
-                            .to_owned(),
-                    ),
-                }
-            }
+    fn first_input(&self, index: usize) -> Result<Vec<DVector<f64>>, String> {
+        if let Some(u0) = &self.setup.first_inputs[index] {
+            return Ok(u0.clone());
+        }
+        // The schedule runs the baseline before any controller that starts from it.
+        let state = self.lock();
+        match (&state.pd_trial, &state.summary.pd_error) {
+            (Some(trial), _) => Ok(trial.input.clone()),
+            (None, Some(e)) => Err(format!(
+                "initial guess: Baseline starts from the PD baseline's trial, which failed: {e}"
+            )),
+            (None, None) => Err(
+                "initial guess: Baseline starts from the PD baseline's trial, which did not run"
+                    .to_owned(),
+            ),
         }
     }
 
@@ -257,9 +246,12 @@ impl RunContext<'_> {
         std::fs::create_dir_all(&trace_dir)
             .with_context(|| format!("creating {}", trace_dir.display()))?;
         remove_old_traces(&trace_dir)?;
-        let u0 = match self.first_input(controller.initial_guess) {
+        let u0 = match self.first_input(index) {
             Ok(u) => u,
-            Err(e) => return self.record(|s| s.summary.runs[index].error = Some(e)),
+            Err(e) => {
+                self.observer.controller_failed(setup.scenario, name, &e);
+                return self.record(|s| s.summary.runs[index].error = Some(e));
+            }
         };
         let learner = self.learner(controller, setup.inertia_bounds[index]);
         let budget = setup.scenario.stop_rule().max_iterations.max(1);
@@ -279,8 +271,7 @@ impl RunContext<'_> {
         let converged = result.as_ref().is_ok_and(|o| o.converged);
         let error = result.err().map(|e| e.to_string());
         if let Some(e) = &error {
-            self.observer
-                .note(&format!("{:>16} {name:<16} stopped: {e}", self.name()));
+            self.observer.controller_failed(setup.scenario, name, e);
         }
         let unreachable = last_errors
             .as_ref()
@@ -308,7 +299,7 @@ impl RunContext<'_> {
             law: controller.law.clone(),
             reference: setup.reference.clone(),
             stop: setup.scenario.stop_rule(),
-            q_filter: setup.scenario.q_filter(setup.twin.settings.sample_period),
+            q_filter: setup.q_filter,
             lambda: setup.scenario.lambda(),
             inertia_bound,
         }
@@ -393,11 +384,9 @@ impl RunContext<'_> {
                 })
             }
             Err(e) => {
-                self.observer.note(&format!(
-                    "{:>16} {:<16} PD baseline failed: {e}",
-                    self.name(),
-                    "pd"
-                ));
+                let message = format!("PD baseline failed: {e}");
+                self.observer
+                    .controller_failed(setup.scenario, "pd", &message);
                 self.record(|state| state.summary.pd_error = Some(e.to_string()))
             }
         }
