@@ -23,9 +23,23 @@ pub enum LawError {
         /// Which matrix.
         what: &'static str,
     },
-    /// The model-based guess needs an invertible linear output map (Assumption 2).
-    #[error("the model-based initial guess needs a linear output map (Sum, Identity, Linear)")]
-    NonlinearOutput,
+    /// The desired output leaves the model's workspace: no configuration puts `h(q)` at
+    /// `y_d` (inverse kinematics, `kinematics::OutputMap::inverse`).
+    #[error(
+        "the reference leaves the workspace at t = {time:.3} s (sample {sample}): no configuration puts the output at y_d = [{point}], the closest configuration misses it by {residual:.3e} (output units; each segment's length within ±{limit:.0} % of its rest length)",
+        limit = 100.0 * kinematics::ELONGATION_LIMIT,
+        point = point.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", ")
+    )]
+    Unreachable {
+        /// Sample index.
+        sample: usize,
+        /// Time (s).
+        time: f64,
+        /// `y_d` there (output units).
+        point: Vec<f64>,
+        /// `‖y_d − h(q)‖` at the closest configuration found.
+        residual: f64,
+    },
     /// Lengths do not match.
     #[error("{0}")]
     Shape(String),

@@ -415,17 +415,29 @@ pub enum InitialGuess {
     ModelBased,
 }
 
-/// `u_0` for the reference.
+/// `u_0` for the reference, `q_d` from the straight arm (`q = 0`) where `h` is nonlinear
+/// ([`initial_guess_from`]).
 pub fn initial_guess(
     guess: InitialGuess,
     model: &LearningModel,
     reference: &Reference,
 ) -> Result<Vec<DVector<f64>>, LawError> {
+    initial_guess_from(guess, model, reference, &vec![0.0; model.model.dof()])
+}
+
+/// `u_0` for the reference; for `ModelBased`, `q_d` by
+/// [`LearningModel::desired_configurations_from`] the robot's initial configuration `start`.
+pub fn initial_guess_from(
+    guess: InitialGuess,
+    model: &LearningModel,
+    reference: &Reference,
+    start: &[f64],
+) -> Result<Vec<DVector<f64>>, LawError> {
     let p = model.controls();
     match guess {
         InitialGuess::Zero => Ok(vec![DVector::zeros(p); reference.len()]),
         InitialGuess::ModelBased => {
-            let [qd, qdd, qddd] = model.desired_configurations(reference)?;
+            let [qd, qdd, qddd] = model.desired_configurations_from(reference, start)?;
             let mut data = Data::<f64>::new(&model.model);
             let mut out = Vec::with_capacity(reference.len());
             for k in 0..reference.len() {

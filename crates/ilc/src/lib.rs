@@ -39,7 +39,7 @@ mod trial_domain;
 pub use error::LawError;
 pub use law::{
     FeedbackTerms, InitialGuess, LearningGain, LearningLaw, OutputGain, PointwiseGain,
-    TrialDomainGain, Update, initial_guess,
+    TrialDomainGain, Update, initial_guess, initial_guess_from,
 };
 pub use learner::{
     IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, pd_baseline,

@@ -4,7 +4,7 @@
 
 use crate::bend_chart::{bend_chart, bend_chart_jacobian};
 use crate::error::LawError;
-use crate::inverse::pinv;
+use crate::inverse::{desired_path, pinv};
 use crate::plant::TrialData;
 use crate::reference::Reference;
 use crate::trial_domain::{InputHold, TrialLinearisation, discretise};
@@ -262,16 +262,34 @@ impl LearningModel {
             .fold(0.0, f64::max)
     }
 
-    /// The desired configuration from the desired output by the minimum-norm inverse of a
-    /// linear `h` (Assumption 2): `q_d = C⁺ y_d` (for `Sum`, the output split evenly).
+    /// The desired configuration from the desired output, [`Self::desired_configurations_from`]
+    /// the configuration `q = 0` (the straight arm).
     pub fn desired_configurations(
         &self,
         reference: &Reference,
     ) -> Result<[Vec<DVector<f64>>; 3], LawError> {
-        if matches!(self.output, OutputMap::TipPosition) {
-            return Err(LawError::NonlinearOutput);
-        }
+        self.desired_configurations_from(reference, &vec![0.0; self.model.dof()])
+    }
+
+    /// The desired configuration from the desired output: by the minimum-norm inverse of a
+    /// linear `h` (Assumption 2), `q_d = C⁺ y_d` (for `Sum`, the output split evenly); for the
+    /// tip position by inverse kinematics continued along the path from `start` (the robot's
+    /// initial configuration), which fails where the path leaves the workspace.
+    pub fn desired_configurations_from(
+        &self,
+        reference: &Reference,
+        start: &[f64],
+    ) -> Result<[Vec<DVector<f64>>; 3], LawError> {
         let n = self.model.dof();
+        if start.len() != n {
+            return Err(LawError::Shape(format!(
+                "a start configuration of {} coordinates for a model of {n}",
+                start.len()
+            )));
+        }
+        if matches!(self.output, OutputMap::TipPosition) {
+            return desired_path(&self.output, self.model.chain(), reference, start);
+        }
         let c = self.output.jacobian(self.model.chain(), &vec![0.0; n]);
         let pinv = pinv(&c, 0, "output map")?;
         let map = |v: &[DVector<f64>]| v.iter().map(|y| &pinv * y).collect::<Vec<_>>();

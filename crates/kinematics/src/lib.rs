@@ -33,6 +33,7 @@
 
 mod chain;
 mod coordinates;
+mod inverse;
 mod output;
 mod pose;
 mod quadrature;
@@ -41,6 +42,7 @@ mod segment;
 
 pub use chain::{Chain, FramePoint, FrameState, FramesData};
 pub use coordinates::{CoordinateMap, CoordinateMapError, STRAIGHT_BEND};
+pub use inverse::{ELONGATION_LIMIT, Unreached};
 pub use output::OutputMap;
 pub use pose::Pose;
 pub use quadrature::UnitQuadrature;
