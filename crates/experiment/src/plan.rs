@@ -7,7 +7,7 @@ use ilc::{
     FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, OutputGain, PdGains,
     PointwiseGain, StopMeasure, StopRule, TrialDomainGain,
 };
-use kinematics::CoordinateMap;
+use kinematics::{CoordinateMap, OutputMap};
 use nalgebra::{DMatrix, DVector, Vector3};
 use sim::{Hit, InputMap, Integrator, ModelView, PlantDifferences, SimSettings, Trajectory, Twin};
 use softilc_files::{
@@ -16,6 +16,10 @@ use softilc_files::{
     ScenarioSpec, TermsSpec, load_robot, read_scenario_spec,
 };
 use std::path::{Path, PathBuf};
+
+/// `ε` of the default tip-position law's R ([`Scenario::tip_input_weights`]): an input change
+/// that moves the tip by δ costs ε times a tip error of δ held for one sample.
+pub const TIP_INPUT_WEIGHT: f64 = 1e-2;
 
 /// A loaded, checked scenario.
 #[derive(Debug, Clone)]
@@ -227,7 +231,24 @@ impl Scenario {
         spec.stop.check().map_err(|e| e.within("stop"))?;
         let plant_dof = self.plant_robot.as_ref().unwrap_or(&self.robot).model.dof();
         (spec.plant.check(outputs, plant_dof)).map_err(|e| e.within("plant"))?;
-        self.checked_twin().map(|_| ())
+        let twin = self.checked_twin()?;
+        self.check_desired_path(&twin)
+    }
+
+    /// Where a controller starts from eq. (25) on a nonlinear output, the reference's
+    /// configurations by inverse kinematics: the run would refuse a path that leaves the
+    /// workspace before its first trial, so the check does.
+    fn check_desired_path(&self, twin: &Twin) -> Result<(), CheckError> {
+        let model_based = (self.controllers().iter())
+            .any(|c| c.initial_guess == InitialInput::Model(InitialGuess::ModelBased));
+        if !model_based || !matches!(self.robot.output, OutputMap::TipPosition) {
+            return Ok(());
+        }
+        let start = self.model_initial_q()?;
+        (self.learning_model())
+            .desired_configurations_from(&self.sampled_reference(twin), &start)
+            .map(|_| ())
+            .map_err(|e| CheckError::at("reference", format!("initial_guess: ModelBased: {e}")))
     }
 
     /// The reference sampled at `twin`'s control period, one sample per trial sample.
@@ -415,8 +436,10 @@ impl Scenario {
         }))
     }
 
-    /// The initial configuration in the learning model's coordinates.
-    fn model_initial_q(&self) -> Result<Vec<f64>, String> {
+    /// The initial configuration in the learning model's coordinates: `initial_q`, else the
+    /// configuration of the reference's start output (for the tip position, by inverse
+    /// kinematics from the straight arm).
+    pub fn model_initial_q(&self) -> Result<Vec<f64>, String> {
         match &self.spec.initial_q {
             Some(q) => Ok(q.clone()),
             None => {
@@ -525,10 +548,12 @@ impl Scenario {
         let default_damping = self.learning_model().default_inverse_damping();
         let outputs = self.robot.output.dim(self.robot.model.chain());
         let controls = self.input_map().controls(self.robot.model.inputs());
+        let default_gain = self.default_gain();
+        let gain = c.gain.as_ref().unwrap_or(&default_gain);
         let mut out = vec![ControllerSetup {
             name: "ilc".into(),
             law: law_of(
-                &c.gain,
+                gain,
                 (outputs, controls),
                 &c.kp,
                 &c.kv,
@@ -542,7 +567,7 @@ impl Scenario {
             out.push(ControllerSetup {
                 name: v.name.clone(),
                 law: law_of(
-                    v.gain.as_ref().unwrap_or(&c.gain),
+                    v.gain.as_ref().unwrap_or(gain),
                     (outputs, controls),
                     v.kp.as_ref().unwrap_or(&c.kp),
                     v.kv.as_ref().unwrap_or(&c.kv),
@@ -556,6 +581,47 @@ impl Scenario {
             });
         }
         out
+    }
+
+    /// The gain of a controller that gives none, by output map: the shipped `InputInverse` for
+    /// a linear output; for the tip position it stalls (its `K_P` moves the stiff axial
+    /// direction ≈ 10³× slower than the bend: docs/learning.md, "Cartesian outputs"), so
+    /// `NormOptimal` with `Q = 1` per m² and [`Self::tip_input_weights`].
+    pub fn default_gain(&self) -> GainSpec {
+        match self.robot.output {
+            OutputMap::TipPosition => GainSpec::NormOptimal {
+                q: GainValue::Uniform(1.0),
+                r: GainValue::PerOutput(self.tip_input_weights()),
+            },
+            _ => GainSpec::InputInverse,
+        }
+    }
+
+    /// R of the default tip-position law: input `i` weighed by `ε ‖g_i‖²`, `g_i = ∂h K⁻¹ A P e_i`
+    /// the static tip displacement a unit of it holds at the initial configuration (m per N
+    /// or N·m), `ε` = [`TIP_INPUT_WEIGHT`]. Every input then costs the same per millimetre it
+    /// moves the tip, whatever its unit (a newton of `f_z` moves the rig's tip 0.1 mm, a N·m
+    /// of `τ` 5 mm). An input that moves nothing gets the largest weight.
+    fn tip_input_weights(&self) -> Vec<f64> {
+        let lm = self.learning_model();
+        let chain = lm.model.chain();
+        let q = self
+            .model_initial_q()
+            .unwrap_or_else(|_| vec![0.0; lm.model.dof()]);
+        let mut data = dynamics::Data::<f64>::new(&lm.model);
+        let a = dynamics::actuation_matrix(&lm.model, &mut data, &q).clone();
+        let compliance = lm
+            .model
+            .stiffness()
+            .clone()
+            .pseudo_inverse(1e-12)
+            .unwrap_or_else(|_| DMatrix::zeros(q.len(), q.len()));
+        let g = lm.output.jacobian(chain, &q) * compliance * a * &lm.input_gain;
+        let squares: Vec<f64> = g.column_iter().map(|c| c.norm_squared()).collect();
+        let largest = squares.iter().copied().fold(0.0, f64::max);
+        (squares.iter())
+            .map(|&s| TIP_INPUT_WEIGHT * if s > 0.0 { s } else { largest.max(1.0) })
+            .collect()
     }
 
     /// Algorithm 1's stopping rule.

@@ -1,7 +1,7 @@
 //! When the tension limits, not the learning, decide a run: the out-of-reach line.
 
 use crate::plan::Scenario;
-use ilc::{IterationReport, Reference, initial_guess};
+use ilc::{IterationReport, Reference, initial_guess_from};
 use nalgebra::DVector;
 
 /// A last trial with a wrench shortfall on more than this fraction of its samples means the
@@ -58,7 +58,10 @@ pub fn reference_beyond_limits(
     ) else {
         return 0;
     };
-    let Ok(v0) = initial_guess(ilc::InitialGuess::ModelBased, model, reference) else {
+    let Ok(start) = scenario.model_initial_q() else {
+        return 0;
+    };
+    let Ok(v0) = initial_guess_from(ilc::InitialGuess::ModelBased, model, reference, &start) else {
         return 0;
     };
     let offset = &w * DVector::from_element(w.ncols(), pretension);

@@ -7,7 +7,7 @@ use crate::reach::{out_of_reach, reference_beyond_limits};
 use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
-use ilc::{IterationReport, Learner, PdGains, Plant, Reference, TrialData, initial_guess};
+use ilc::{IterationReport, Learner, PdGains, Plant, Reference, TrialData, initial_guess_from};
 use nalgebra::DVector;
 use softilc_files::{
     BaselineSummary, RigSummary, RunSummary, RunTraces, Summary, write_json_atomically,
@@ -80,6 +80,8 @@ struct RunSetup<'a> {
     trajectory: sim::Trajectory,
     reference: Reference,
     model: ilc::LearningModel,
+    /// The initial configuration in the model's coordinates (where `q_d` starts).
+    start: Vec<f64>,
     controllers: Vec<ControllerSetup>,
     /// The inertia bound of each controller's gain (eq. 24).
     inertia_bounds: Vec<f64>,
@@ -101,8 +103,12 @@ impl<'a> RunSetup<'a> {
         };
         let model = scenario.learning_model_on(target);
         let controllers = scenario.controllers_on(target);
+        let start = scenario
+            .model_initial_q()
+            .map_err(anyhow::Error::msg)
+            .with_context(|| format!("the initial configuration of {}", scenario.path.display()))?;
         let desired = model
-            .desired_configurations(&reference)
+            .desired_configurations_from(&reference, &start)
             .map(|[q, _, _]| q)
             .unwrap_or_else(|_| reference.y.clone());
         let inertia_bounds = (controllers.iter())
@@ -115,6 +121,7 @@ impl<'a> RunSetup<'a> {
             twin,
             reference,
             model,
+            start,
             controllers,
             inertia_bounds,
         })
@@ -229,8 +236,10 @@ impl RunContext<'_> {
     fn first_input(&self, guess: InitialInput) -> Result<Vec<DVector<f64>>, String> {
         let setup = self.setup;
         match guess {
-            InitialInput::Model(guess) => initial_guess(guess, &setup.model, &setup.reference)
-                .map_err(|e| format!("initial guess: {e}")),
+            InitialInput::Model(guess) => {
+                initial_guess_from(guess, &setup.model, &setup.reference, &setup.start)
+                    .map_err(|e| format!("initial guess: {e}"))
+            }
             // The schedule runs the baseline before any controller that starts from it.
             InitialInput::Baseline => {
                 let state = self.lock();

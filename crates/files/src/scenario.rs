@@ -548,9 +548,10 @@ pub enum TermsSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
-    /// Υ (default `InputInverse`).
-    #[serde(default = "default_gain")]
-    pub gain: GainSpec,
+    /// Υ; when not given, the robot's output map picks it (`docs/scenarios.md`, "Controller
+    /// defaults"): `InputInverse`, or `NormOptimal` for the tip position.
+    #[serde(default)]
+    pub gain: Option<GainSpec>,
     /// K_P: one value, or one per output component (default 15).
     #[serde(default = "default_kp")]
     pub kp: GainValue,
@@ -589,7 +590,7 @@ impl Default for ControllerSpec {
     /// Every field at its default (`docs/scenarios.md`, "Controller defaults").
     fn default() -> Self {
         Self {
-            gain: default_gain(),
+            gain: None,
             kp: default_kp(),
             kv: default_kv(),
             acceleration_weight: 0.0,
@@ -605,9 +606,6 @@ impl Default for ControllerSpec {
 }
 
 // Controller defaults (docs/scenarios.md, "Controller defaults"): change them there too.
-fn default_gain() -> GainSpec {
-    GainSpec::InputInverse
-}
 fn default_kp() -> GainValue {
     GainValue::Uniform(15.0)
 }
@@ -637,9 +635,12 @@ impl ControllerSpec {
         }
         self.kp.check("controller kp", outputs).map_err(at("kp"))?;
         self.kv.check("controller kv", outputs).map_err(at("kv"))?;
-        self.gain
-            .check("controller gain", outputs, controls)
-            .map_err(at("gain"))
+        match &self.gain {
+            Some(gain) => gain
+                .check("controller gain", outputs, controls)
+                .map_err(at("gain")),
+            None => Ok(()),
+        }
     }
 }
 

@@ -276,12 +276,14 @@ pub fn apply_override(
         "controller.gain" => match value {
             SweepValue::Name(text) => {
                 use ron::extensions::Extensions;
-                spec.controller.gain = ron::Options::default()
-                    .with_default_extension(
-                        Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES,
-                    )
-                    .from_str(text)
-                    .map_err(|e| format!("{field} {text:?}: {}", e.code))?;
+                spec.controller.gain = Some(
+                    ron::Options::default()
+                        .with_default_extension(
+                            Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES,
+                        )
+                        .from_str(text)
+                        .map_err(|e| format!("{field} {text:?}: {}", e.code))?,
+                );
             }
             other => return Err(wrong_kind(field, other)),
         },
@@ -375,7 +377,7 @@ fn apply_law(spec: &mut ScenarioSpec, name: &str) -> Result<(), String> {
     let c = &mut spec.controller;
     let mut changed = Vec::new();
     if let Some(g) = v.gain {
-        c.gain = g;
+        c.gain = Some(g);
         changed.push("gain");
     }
     if let Some(kp) = v.kp {

@@ -232,3 +232,137 @@ fn a_lissajous_reference_is_checked_and_retimed() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Runs `file` on the twin (quiet), its summary.
+fn run_file(file: &Path, out: &Path) -> softilc::Summary {
+    let scenario = softilc::load_scenario(file).expect("loads");
+    softilc::run_scenario(
+        &scenario,
+        &softilc::RunOptions::simulated(out.to_owned(), true),
+    )
+    .expect("the run")
+}
+
+#[test]
+fn eq_25_starts_a_tip_path_far_below_the_zero_input_and_converges() {
+    let dir = temp_dir("eq25");
+    // The shipped circle starts from u₀ = 0: its iteration 0 is the arm hanging still.
+    let zero = edited_circle(&dir, "zero", "max_iterations: 20", "max_iterations: 1");
+    let zero = run_file(&zero, &dir.join("zero"));
+    let rms_zero = zero.per_iteration()[0].rms;
+    let model = edited_circle(
+        &dir,
+        "model",
+        "initial_guess: Zero",
+        "initial_guess: ModelBased",
+    );
+    let model = run_file(&model, &dir.join("model"));
+    assert!(model.runs[0].error.is_none(), "{:?}", model.runs[0].error);
+    let rms_model = model.per_iteration()[0].rms;
+    // Measured: 1.7 mm against 21.5 mm (0.08×); what is left is the tendons' clamp and the
+    // 5 Hz Q-filter, not the model (the twin is the model).
+    assert!(
+        rms_model < 0.2 * rms_zero,
+        "eq. (25) starts at {rms_model} m, u₀ = 0 at {rms_zero} m"
+    );
+    assert!(model.converged(), "{:?}", model.per_iteration());
+    assert!(model.per_iteration().last().expect("trials").rms < 1e-3);
+    // From u₀ = 0 the same law needs 4 trials; from eq. (25), 2.
+    assert!(model.iterations() <= 3, "{} trials", model.iterations());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A scenario on the Cartesian rig twin with `reference` and `controller` as written.
+fn tip_scenario(dir: &Path, name: &str, reference: &str, controller: &str) -> PathBuf {
+    let robot = repo().join("scenarios/robots/rig-delta-pcc-tip.ron");
+    let text = format!(
+        "Scenario(\n    name: {name:?},\n    robot: {:?},\n    reference: {reference},\n    initial_q: [0.0, 0.0, 0.0],\n    controller: {controller},\n    stop: (tolerance: 0.001, max_iterations: 10),\n)\n",
+        robot.to_str().expect("utf-8 path")
+    );
+    let file = dir.join(format!("{name}.ron"));
+    std::fs::write(&file, text).expect("write");
+    file
+}
+
+#[test]
+fn a_tip_path_beyond_the_workspace_is_refused_at_its_time() {
+    let dir = temp_dir("workspace");
+    // Straight down the axis from the rest tip (0.098 m) to 0.2 m in 1 s: the segment would
+    // stretch by 102 mm, and the inverse keeps it within ±49 mm (half its length).
+    let reference = "Waypoints(points: [[0.0, 0.0, 0.098], [0.0, 0.0, 0.2]], duration: 1.0)";
+    let file = tip_scenario(&dir, "far", reference, "()");
+    let err = softilc::load_scenario(&file)
+        .expect_err("eq. (25) cannot follow it")
+        .to_string();
+    // The first sample past δL = 49 mm: s(τ) = 0.049 / 0.102 on the minimum-jerk leg.
+    let s = |t: f64| t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if s(mid) < 0.049 / 0.102 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let sample = (hi / 0.01).ceil() as usize;
+    let time = format!("t = {:.3} s (sample {sample})", sample as f64 * 0.01);
+    assert!(
+        err.contains("leaves the workspace") && err.contains(&time) && err.contains("far.ron:4"),
+        "{err} (expected {time})"
+    );
+    assert!(
+        err.contains("[0.0000, 0.0000, 0.1"),
+        "names the point: {err}"
+    );
+    // Only eq. (25) needs the inverse: from u₀ = 0 the path is the run's to fail.
+    let zero = tip_scenario(&dir, "zero", reference, "(initial_guess: Zero)");
+    softilc::load_scenario(&zero).expect("u₀ = 0 needs no configurations");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The shipped circle's size as a square through waypoints: corners on the 15 mm circle
+/// (±10.6 mm), 17 mm above the rest tip, one side every 2 s after a 2 s approach. (With the
+/// corners at ±15 mm the bend needs more than the 100 N tension limit.)
+const SQUARE: &str = "Waypoints(points: [[0.0, 0.0, 0.098], [0.0106, 0.0106, 0.081], [-0.0106, 0.0106, 0.081], [-0.0106, -0.0106, 0.081], [0.0106, -0.0106, 0.081], [0.0106, 0.0106, 0.081]], duration: 10.0)";
+
+#[test]
+fn a_tip_path_with_no_gain_given_converges_below_a_millimetre() {
+    let dir = temp_dir("square");
+    // The linear outputs' default, written out: it levels off (measured 4.9 mm from j = 7 on).
+    let file = tip_scenario(
+        &dir,
+        "input-inverse",
+        SQUARE,
+        "(gain: InputInverse, initial_guess: Zero)",
+    );
+    let stalled = run_file(&file, &dir.join("input-inverse"));
+    let last = stalled.per_iteration().last().expect("trials").rms;
+    assert!(!stalled.converged() && last > 1e-3, "{last} m");
+
+    // No gain given: the tip position's default, norm-optimal (3 trials, 0.35 mm).
+    let file = tip_scenario(&dir, "default", SQUARE, "(initial_guess: Zero)");
+    let scenario = softilc::load_scenario(&file).expect("loads");
+    assert!(
+        matches!(
+            scenario.controllers()[0].law.gain,
+            ilc::LearningGain::TrialDomain(ilc::TrialDomainGain::NormOptimal { .. })
+        ),
+        "{:?}",
+        scenario.controllers()[0].law.gain
+    );
+    let learned = run_file(&file, &dir.join("default"));
+    assert!(learned.converged(), "{:?}", learned.per_iteration());
+    assert!(learned.per_iteration().last().expect("trials").rms < 1e-3);
+    assert!(learned.iterations() <= 5, "{} trials", learned.iterations());
+
+    // Every default (eq. 25 too): the first trial is already below a millimetre (0.30 mm).
+    let file = tip_scenario(&dir, "all-defaults", SQUARE, "()");
+    let defaults = run_file(&file, &dir.join("all-defaults"));
+    assert!(
+        defaults.converged() && defaults.iterations() <= 2,
+        "{:?}",
+        defaults.per_iteration()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
