@@ -1,7 +1,7 @@
 //! When the tension limits, not the learning, decide a component: the out-of-reach line.
 
 use crate::plan::Scenario;
-use ilc::{Reference, initial_guess};
+use ilc::{Reference, initial_guess_from};
 use nalgebra::{DVector, Vector3};
 
 /// A fraction that counts: more than 5 % of the samples beyond the tendons, a component's error
@@ -46,18 +46,22 @@ pub fn component_scale(reference: &Reference, i: usize) -> f64 {
         .fold(1e-12, f64::max)
 }
 
-/// [`ReferenceReach`] of the scenario's tendons along `reference` on the learning model.
-/// Nothing is beyond for direct actuation, or where the model cannot give eq. (25) (then the
-/// learning finds out by trials).
-pub fn reference_reach(model: &ilc::LearningModel, reference: &Reference) -> ReferenceReach {
+/// [`ReferenceReach`] of the scenario's tendons along `reference` on the learning model,
+/// `q_d` continued from `start`. Nothing is beyond for direct actuation, or where the model
+/// cannot give eq. (25) (then the learning finds out by trials).
+pub fn reference_reach(
+    model: &ilc::LearningModel,
+    reference: &Reference,
+    start: &[f64],
+) -> ReferenceReach {
     let mut reach = ReferenceReach {
         samples: reference.len(),
         ..ReferenceReach::default()
     };
     let (Some(map), Ok(needed), Ok([desired, rates, _])) = (
         model.tension_map(),
-        initial_guess(ilc::InitialGuess::ModelBased, model, reference),
-        model.desired_configurations(reference),
+        initial_guess_from(ilc::InitialGuess::ModelBased, model, reference, start),
+        model.desired_configurations_from(reference, start),
     ) else {
         return reach;
     };

@@ -102,7 +102,7 @@ impl<'a> RunSetup<'a> {
     fn new(scenario: &'a Scenario, on_hardware: bool) -> Result<Self> {
         let plan = scenario.plan(Target::on_hardware(on_hardware))?;
         Ok(Self {
-            reach: reference_reach(&plan.model, &plan.reference),
+            reach: reference_reach(&plan.model, &plan.reference, &plan.start),
             scenario,
             twin: plan.twin,
             trajectory: plan.trajectory,
