@@ -5,15 +5,15 @@ use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
 use ilc::{
     FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, OutputGain, PdGains,
-    PointwiseGain, StopMeasure, StopRule, TrialDomainGain,
+    PointwiseGain, StopMeasure, StopRule, Tolerance, TrialDomainGain,
 };
-use kinematics::CoordinateMap;
+use kinematics::{CoordinateMap, common_unit};
 use nalgebra::{DMatrix, DVector, Vector3};
 use sim::{Hit, InputMap, Integrator, ModelView, PlantDifferences, SimSettings, Trajectory, Twin};
 use softilc_files::{
-    ActuationSpec, CheckError, DEFAULT_PRETENSION, DEFAULT_TENSION_LIMITS, GainSpec, GainValue,
-    GuessSpec, MeasureSpec, MethodSpec, ReferenceSpec, Robot, RobotSpec, ScaleSpec, ScenarioError,
-    ScenarioSpec, TermsSpec, load_robot, read_scenario_spec,
+    ActuationSpec, CheckError, ComponentSummary, DEFAULT_PRETENSION, DEFAULT_TENSION_LIMITS,
+    GainSpec, GainValue, GuessSpec, LawSpec, MeasureSpec, MethodSpec, ReferenceSpec, Robot,
+    RobotSpec, ScaleSpec, ScenarioError, ScenarioSpec, TermsSpec, load_robot, read_scenario_spec,
 };
 use std::path::{Path, PathBuf};
 
@@ -37,6 +37,8 @@ pub struct ControllerSetup {
     pub name: String,
     /// The law.
     pub law: LearningLaw,
+    /// The law in the scenario file's words (`summary.json`'s `law`).
+    pub law_spec: LawSpec,
     /// u₀.
     pub initial_guess: InitialInput,
 }
@@ -136,18 +138,10 @@ fn scaled(robot: &RobotSpec, scale: &ScaleSpec) -> Result<RobotSpec, String> {
     Ok(out)
 }
 
-/// `(outputs, controls)`: the sizes of Q and R.
-fn law_of(
-    gain: &GainSpec,
-    (outputs, controls): (usize, usize),
-    kp: &GainValue,
-    kv: &GainValue,
-    w: f64,
-    terms: Option<TermsSpec>,
-    inverse_damping: f64,
-) -> LearningLaw {
+/// The law `spec` says; `(outputs, controls)`: the sizes of Q and R.
+fn law_of(spec: &LawSpec, (outputs, controls): (usize, usize)) -> LearningLaw {
     LearningLaw {
-        gain: match gain {
+        gain: match &spec.gain {
             GainSpec::Paper {
                 zeta,
                 inertia_bound,
@@ -176,14 +170,14 @@ fn law_of(
                 })
             }
         },
-        kp: output_gain(kp),
-        kv: output_gain(kv),
-        acceleration_weight: w,
-        feedback_terms: match terms {
-            Some(TermsSpec::Direct) => FeedbackTerms::Direct,
-            _ => FeedbackTerms::ThroughGain,
+        kp: output_gain(&spec.kp),
+        kv: output_gain(&spec.kv),
+        acceleration_weight: spec.acceleration_weight,
+        feedback_terms: match spec.feedback_terms {
+            TermsSpec::Direct => FeedbackTerms::Direct,
+            TermsSpec::ThroughGain => FeedbackTerms::ThroughGain,
         },
-        inverse_damping,
+        inverse_damping: spec.inverse_damping,
     }
 }
 
@@ -224,7 +218,7 @@ impl Scenario {
         }
         check_actuated(&self.robot)?;
         spec.check_initial_q(self.robot.model.dof())?;
-        spec.stop.check().map_err(|e| e.within("stop"))?;
+        spec.stop.check(outputs).map_err(|e| e.within("stop"))?;
         let plant_dof = self.plant_robot.as_ref().unwrap_or(&self.robot).model.dof();
         (spec.plant.check(outputs, plant_dof)).map_err(|e| e.within("plant"))?;
         self.checked_twin().map(|_| ())
@@ -525,35 +519,19 @@ impl Scenario {
         let default_damping = self.learning_model().default_inverse_damping();
         let outputs = self.robot.output.dim(self.robot.model.chain());
         let controls = self.input_map().controls(self.robot.model.inputs());
-        let mut out = vec![ControllerSetup {
-            name: "ilc".into(),
-            law: law_of(
-                &c.gain,
-                (outputs, controls),
-                &c.kp,
-                &c.kv,
-                c.acceleration_weight,
-                c.feedback_terms,
-                c.inverse_damping.unwrap_or(default_damping),
-            ),
-            initial_guess: guess_of(c.initial_guess),
-        }];
+        let setup = |name: &str, law_spec: LawSpec, guess: GuessSpec| ControllerSetup {
+            name: name.to_owned(),
+            law: law_of(&law_spec, (outputs, controls)),
+            law_spec,
+            initial_guess: guess_of(guess),
+        };
+        let mut out = vec![setup("ilc", c.law(default_damping), c.initial_guess)];
         for v in &self.spec.variants {
-            out.push(ControllerSetup {
-                name: v.name.clone(),
-                law: law_of(
-                    v.gain.as_ref().unwrap_or(&c.gain),
-                    (outputs, controls),
-                    v.kp.as_ref().unwrap_or(&c.kp),
-                    v.kv.as_ref().unwrap_or(&c.kv),
-                    v.acceleration_weight.unwrap_or(c.acceleration_weight),
-                    v.feedback_terms.or(c.feedback_terms),
-                    v.inverse_damping
-                        .or(c.inverse_damping)
-                        .unwrap_or(default_damping),
-                ),
-                initial_guess: guess_of(v.initial_guess.unwrap_or(c.initial_guess)),
-            });
+            out.push(setup(
+                &v.name,
+                v.law(c, default_damping),
+                v.initial_guess.unwrap_or(c.initial_guess),
+            ));
         }
         out
     }
@@ -562,12 +540,54 @@ impl Scenario {
     pub fn stop_rule(&self) -> StopRule {
         let s = &self.spec.stop;
         StopRule {
-            tolerance: s.tolerance,
+            tolerance: match &s.tolerance {
+                GainValue::Uniform(t) => Tolerance::Aggregate(*t),
+                GainValue::PerOutput(t) => Tolerance::PerComponent(t.clone()),
+            },
             measure: match s.measure {
                 Some(MeasureSpec::FinalError) => StopMeasure::FinalError,
                 _ => StopMeasure::Rms,
             },
             max_iterations: s.max_iterations,
+        }
+    }
+
+    /// The output's components, named and with their units, in `y`'s order.
+    pub fn output_components(&self) -> Vec<ComponentSummary> {
+        let chain = self.robot.model.chain();
+        (self.robot.output.components(chain).into_iter())
+            .map(|c| ComponentSummary {
+                name: c.name,
+                unit: c.unit.to_owned(),
+            })
+            .collect()
+    }
+
+    /// The controller input's components in `v`'s order: the tip wrench `τx, τy, fz` (N·m,
+    /// N·m, N, tip frame) through tendons; the actuator inputs `u0, u1, …` of direct
+    /// actuation, each in the unit of the generalised forces its column of `A` drives.
+    pub fn input_components(&self) -> Vec<ComponentSummary> {
+        let component = |name: &str, unit: &str| ComponentSummary {
+            name: name.to_owned(),
+            unit: unit.to_owned(),
+        };
+        match self.robot.model.actuation() {
+            Some(Actuation::Direct(a)) => {
+                let q = self.robot.model.chain().coordinate_components();
+                (0..a.ncols())
+                    .map(|j| {
+                        let driven = (0..a.nrows().min(q.len())).filter(|&k| a[(k, j)] != 0.0);
+                        let unit = common_unit(driven.map(|k| q[k].conjugate_force_unit()));
+                        component(&format!("u{j}"), unit)
+                    })
+                    .collect()
+            }
+            Some(_) => vec![
+                component("τx", "N·m"),
+                component("τy", "N·m"),
+                component("fz", "N"),
+            ],
+            None => Vec::new(),
         }
     }
 

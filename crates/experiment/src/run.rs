@@ -125,13 +125,15 @@ impl<'a> RunSetup<'a> {
         Summary {
             scenario: self.scenario.spec.name.clone(),
             description: self.scenario.spec.description.clone(),
+            outputs: self.scenario.output_components(),
+            inputs: self.scenario.input_components(),
             runs: self
                 .controllers
                 .iter()
                 .map(|c| RunSummary {
                     controller: c.name.clone(),
                     initial_guess: c.initial_guess.keyword().to_owned(),
-                    law: format!("{:?}", c.law),
+                    law: c.law_spec.clone(),
                     converged: false,
                     iterations: 0,
                     per_iteration: Vec::new(),

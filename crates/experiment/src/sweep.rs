@@ -304,16 +304,18 @@ pub trait SweepObserver: Sync {
 /// The figures of a finished run.
 fn record(cell: &mut CellSummary, summary: &Summary, scenario: &Scenario) {
     let stop = scenario.stop_rule();
-    let measure = |r: &softilc_files::IterationSummary| match stop.measure {
-        ilc::StopMeasure::Rms => r.rms,
-        ilc::StopMeasure::FinalError => r.final_error,
+    let met = |r: &softilc_files::IterationSummary| {
+        stop.met_by(
+            (r.rms, &r.rms_component),
+            (r.final_error, &r.final_error_component),
+        )
     };
     cell.converged = summary.converged();
     cell.iterations = summary.iterations();
     cell.iterations_to_tolerance = summary
         .per_iteration()
         .iter()
-        .find(|r| measure(r) < stop.tolerance)
+        .find(|r| met(r))
         .map(|r| r.iteration);
     cell.final_rms = summary.per_iteration().last().map(|r| r.rms);
     cell.final_error = summary.per_iteration().last().map(|r| r.final_error);

@@ -74,6 +74,8 @@ pub(crate) fn summary_of(report: &IterationReport, plant_is_model: bool) -> Iter
         max_error,
         final_error,
         lambda_norm,
+        ref rms_component,
+        ref final_error_component,
     } = report.metrics;
     IterationSummary {
         iteration: report.iteration,
@@ -81,6 +83,8 @@ pub(crate) fn summary_of(report: &IterationReport, plant_is_model: bool) -> Iter
         max_error,
         final_error,
         lambda_norm,
+        rms_component: rms_component.clone(),
+        final_error_component: final_error_component.clone(),
         sigma: report.contraction,
         sigma_true_plant: report
             .plant_contraction

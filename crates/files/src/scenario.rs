@@ -4,7 +4,7 @@
 use crate::robot::{PayloadSpec, RobotFileError, parse_ron, read_text};
 use crate::spans::FieldSpans;
 use nalgebra::DVector;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// A scenario file as written.
@@ -439,7 +439,7 @@ impl ReferenceSpec {
 }
 
 /// Learning gain keyword.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum GainSpec {
     /// Eq. (34).
@@ -447,7 +447,11 @@ pub enum GainSpec {
         /// ζ.
         zeta: f64,
         /// b_M (default: λ_max(M) on the desired trajectory).
-        #[serde(default)]
+        #[serde(
+            default,
+            skip_serializing_if = "Option::is_none",
+            serialize_with = "bare_some"
+        )]
         inertia_bound: Option<f64>,
     },
     /// ζ (∂h M⁻¹ A)⁺.
@@ -478,6 +482,15 @@ pub enum GainSpec {
         #[serde(default = "unit_weight")]
         q: GainValue,
     },
+}
+
+/// An option written as its value, as a scenario writes it (`inertia_bound: 2.0`; `None` is
+/// skipped).
+fn bare_some<S: serde::Serializer>(value: &Option<f64>, serializer: S) -> Result<S::Ok, S::Error> {
+    match value {
+        Some(x) => serializer.serialize_f64(*x),
+        None => serializer.serialize_none(),
+    }
 }
 
 fn unit_weight() -> GainValue {
@@ -534,7 +547,7 @@ pub enum GuessSpec {
 }
 
 /// Where the PD terms enter.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum TermsSpec {
     /// Through Υ (the paper).
     ThroughGain,
@@ -643,6 +656,73 @@ impl ControllerSpec {
     }
 }
 
+/// A controller's learning law in the scenario file's words: the controller's fields, a
+/// variant's changes applied and every default filled in (`summary.json`'s `law`; as JSON,
+/// `{"gain": {"NormOptimal": {"q": 1.0, "r": 0.0001}}, "kp": 15.0, …}`, a unit gain a
+/// string: `"gain": "InputInverse"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LawSpec {
+    /// Υ.
+    pub gain: GainSpec,
+    /// K_P.
+    pub kp: GainValue,
+    /// K_V.
+    pub kv: GainValue,
+    /// Weight of the acceleration term.
+    pub acceleration_weight: f64,
+    /// Where `K_P e + K_V ė` enter.
+    pub feedback_terms: TermsSpec,
+    /// Damping of the inverse in Υ (the model's default where the file gives none).
+    pub inverse_damping: f64,
+}
+
+impl LawSpec {
+    /// The law as a scenario's `controller` writes it, on one line:
+    /// `gain: NormOptimal(q: 1.0, r: 0.0001), kp: 15.0, …`.
+    pub fn to_ron(&self) -> String {
+        let config = ron::ser::PrettyConfig::new()
+            .compact_structs(true)
+            .compact_arrays(true)
+            .separator(" ".to_owned());
+        let text = ron::ser::to_string_pretty(self, config).unwrap_or_else(|e| e.to_string());
+        // The outer `( … )` is the controller's own: a scenario writes `controller: (…)`.
+        match text.strip_prefix('(').and_then(|t| t.strip_suffix(')')) {
+            Some(inner) => inner.trim().to_owned(),
+            None => text,
+        }
+    }
+}
+
+impl ControllerSpec {
+    /// The controller's law, `default_damping` where it gives no `inverse_damping`.
+    pub fn law(&self, default_damping: f64) -> LawSpec {
+        LawSpec {
+            gain: self.gain.clone(),
+            kp: self.kp.clone(),
+            kv: self.kv.clone(),
+            acceleration_weight: self.acceleration_weight,
+            feedback_terms: self.feedback_terms.unwrap_or(TermsSpec::ThroughGain),
+            inverse_damping: self.inverse_damping.unwrap_or(default_damping),
+        }
+    }
+}
+
+impl VariantSpec {
+    /// The variant's law: `controller`'s with the fields it changes.
+    pub fn law(&self, controller: &ControllerSpec, default_damping: f64) -> LawSpec {
+        let base = controller.law(default_damping);
+        LawSpec {
+            gain: self.gain.clone().unwrap_or(base.gain),
+            kp: self.kp.clone().unwrap_or(base.kp),
+            kv: self.kv.clone().unwrap_or(base.kv),
+            acceleration_weight: self.acceleration_weight.unwrap_or(base.acceleration_weight),
+            feedback_terms: self.feedback_terms.unwrap_or(base.feedback_terms),
+            inverse_damping: self.inverse_damping.unwrap_or(base.inverse_damping),
+        }
+    }
+}
+
 /// `inverse_damping` finite and >= 0, if given.
 fn check_damping(damping: Option<f64>) -> Result<(), CheckError> {
     match damping {
@@ -665,7 +745,7 @@ fn no_baseline(whom: &str) -> CheckError {
 }
 
 /// A per-output value as written: `10.0`, or `[10.0, 10.0, 500.0]` (one per output component).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum GainValue {
     /// The same gain on every component.
@@ -786,12 +866,14 @@ impl VariantSpec {
 }
 
 /// Stopping rule (defaults in `docs/scenarios.md`, "Controller defaults").
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StopSpec {
-    /// Tolerance (default 0.005).
+    /// Tolerance: one bound on the aggregate measure (default 0.005, the paper's), or one per
+    /// output component, each in its unit (`[0.005, 0.005, 0.0005]`: met when every
+    /// component's measure is below its own).
     #[serde(default = "default_tolerance")]
-    pub tolerance: f64,
+    pub tolerance: GainValue,
     /// `Rms` (default) or `FinalError`.
     #[serde(default)]
     pub measure: Option<MeasureSpec>,
@@ -811,8 +893,22 @@ impl Default for StopSpec {
 }
 
 impl StopSpec {
-    /// At least one trial.
-    pub fn check(&self) -> Result<(), CheckError> {
+    /// At least one trial; the tolerance one number or one per output component (`outputs`),
+    /// each finite and > 0.
+    pub fn check(&self, outputs: usize) -> Result<(), CheckError> {
+        let tolerance = &self.tolerance;
+        tolerance
+            .check("stop.tolerance", outputs)
+            .map_err(at("tolerance"))?;
+        if let Some(t) = (0..outputs)
+            .map(|i| tolerance.component(i))
+            .find(|t| *t <= 0.0)
+        {
+            return Err(CheckError::at(
+                "tolerance",
+                format!("stop.tolerance must be > 0 (got {t})"),
+            ));
+        }
         if self.max_iterations == 0 {
             return Err(CheckError::at(
                 "max_iterations",
@@ -823,8 +919,8 @@ impl StopSpec {
     }
 }
 
-fn default_tolerance() -> f64 {
-    0.005
+fn default_tolerance() -> GainValue {
+    GainValue::Uniform(0.005)
 }
 fn default_max_iterations() -> usize {
     10

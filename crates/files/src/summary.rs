@@ -1,6 +1,7 @@
 //! The files a run writes: `summary.json` of a run, of a speed series and of a sweep; these
 //! types are the schema (serialised by the runs, read back by the reports).
 
+use crate::scenario::LawSpec;
 use crate::sweep::{Overrides, SweepMeasure, SweepValue};
 use serde::{Deserialize, Serialize};
 
@@ -90,6 +91,26 @@ pub fn short_number(x: f64) -> String {
     }
 }
 
+/// A number with its unit, as a person reads it: `0.002200 m` (four significant digits).
+pub fn quantity(x: f64, unit: &str) -> String {
+    match unit {
+        "" => short_number(x),
+        unit => format!("{} {unit}", short_number(x)),
+    }
+}
+
+/// Values per component, each named and in its unit: `Δx 0.003100 rad, δL 0.002200 m`
+/// (`c0`, `c1`, … with no unit where `components` does not name them).
+pub fn components_text(values: &[f64], components: &[ComponentSummary]) -> String {
+    (values.iter().enumerate())
+        .map(|(i, &x)| match components.get(i) {
+            Some(c) => format!("{} {}", c.name, quantity(x, &c.unit)),
+            None => format!("c{i} {}", short_number(x)),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// A cell's outcome in a line: `✓ j=3, RMS 0.004123` (converged, `j` the first iteration
 /// below the tolerance), `✗ RMS 0.02 after 10` (not converged in 10 iterations), `✗ (iteration
 /// 3: …)` (stopped: its error, shortened).
@@ -124,6 +145,12 @@ pub struct IterationSummary {
     pub final_error: f64,
     /// λ-norm.
     pub lambda_norm: f64,
+    /// RMS error per output component, each in its unit ([`Summary::outputs`]).
+    #[serde(default)]
+    pub rms_component: Vec<f64>,
+    /// `|e_i(t_f)|` per output component, each in its unit ([`Summary::outputs`]).
+    #[serde(default)]
+    pub final_error_component: Vec<f64>,
     /// `σ̄_j` of the update from this trial on the model (`null` on the last).
     pub sigma: Option<f64>,
     /// `σ̄_j` with the true plant's gain along the measured trial (`null` on the last trial
@@ -143,7 +170,8 @@ pub struct IterationSummary {
     pub shortfall_max: f64,
     /// `sqrt(mean_t ‖v − W (u − ū)‖²)` over the trial.
     pub shortfall_rms: f64,
-    /// `max_t |v_i − (W (u − ū))_i|` per input component (`τx`, `τy`, `fz` for tendons).
+    /// `max_t |v_i − (W (u − ū))_i|` per input component ([`Summary::inputs`]: `τx`, `τy`,
+    /// `fz` in N·m, N·m, N for tendons).
     pub shortfall_max_component: Vec<f64>,
 }
 
@@ -154,8 +182,8 @@ pub struct RunSummary {
     pub controller: String,
     /// Initial guess.
     pub initial_guess: String,
-    /// The law, as configured.
-    pub law: String,
+    /// The law in the scenario file's words, defaults filled in.
+    pub law: LawSpec,
     /// Whether the stopping tolerance was met.
     pub converged: bool,
     /// Trials run.
@@ -193,6 +221,15 @@ pub struct BaselineSummary {
     pub final_error: f64,
 }
 
+/// One component of the output or of the controller input: its name and SI unit.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ComponentSummary {
+    /// Name (`Δx`, `δL`, `x`, `τx`).
+    pub name: String,
+    /// Unit (`rad`, `m`, `N·m`, `N`; `mixed` where the component adds several).
+    pub unit: String,
+}
+
 /// `summary.json` of a run: the scenario's controller first, then its variants.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
@@ -200,6 +237,13 @@ pub struct Summary {
     pub scenario: String,
     /// Its description.
     pub description: String,
+    /// The output's components, in `y`'s order: what the per-component errors are of.
+    #[serde(default)]
+    pub outputs: Vec<ComponentSummary>,
+    /// The controller input's components, in `v`'s order: what the per-component shortfall
+    /// is of.
+    #[serde(default)]
+    pub inputs: Vec<ComponentSummary>,
     /// Every controller run (the scenario's and its variants).
     pub runs: Vec<RunSummary>,
     /// PD baseline, where the scenario has one.
@@ -345,5 +389,75 @@ impl RunSummary {
     /// The RMS error per iteration.
     pub fn rms(&self) -> Vec<f64> {
         self.per_iteration.iter().map(|i| i.rms).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{GainSpec, GainValue, TermsSpec};
+
+    fn law(gain: GainSpec) -> LawSpec {
+        LawSpec {
+            gain,
+            kp: GainValue::PerOutput(vec![10.0, 10.0, 500.0]),
+            kv: GainValue::Uniform(0.5),
+            acceleration_weight: 1.0,
+            feedback_terms: TermsSpec::Direct,
+            inverse_damping: 0.3,
+        }
+    }
+
+    #[test]
+    fn the_law_is_recorded_in_the_scenarios_words() {
+        let paper = law(GainSpec::Paper {
+            zeta: 0.5,
+            inertia_bound: Some(2.0),
+        });
+        let json = serde_json::to_value(&paper).expect("JSON");
+        assert_eq!(
+            json,
+            serde_json::json!({
+                "gain": {"Paper": {"zeta": 0.5, "inertia_bound": 2.0}},
+                "kp": [10.0, 10.0, 500.0],
+                "kv": 0.5,
+                "acceleration_weight": 1.0,
+                "feedback_terms": "Direct",
+                "inverse_damping": 0.3,
+            })
+        );
+        let back: LawSpec = serde_json::from_value(json).expect("reads back");
+        assert_eq!(back, paper);
+        // As a scenario's controller writes it; b_M not given is not written.
+        assert_eq!(
+            paper.to_ron(),
+            "gain: Paper(zeta: 0.5, inertia_bound: 2.0), kp: [10.0, 10.0, 500.0], kv: 0.5, acceleration_weight: 1.0, feedback_terms: Direct, inverse_damping: 0.3"
+        );
+        let bare = law(GainSpec::Paper {
+            zeta: 0.5,
+            inertia_bound: None,
+        });
+        assert!(bare.to_ron().starts_with("gain: Paper(zeta: 0.5), kp:"));
+        assert_eq!(
+            serde_json::to_value(law(GainSpec::InputInverse)).expect("JSON")["gain"],
+            "InputInverse"
+        );
+    }
+
+    #[test]
+    fn quantities_carry_their_units() {
+        let components = [("Δx", "rad"), ("δL", "m")].map(|(n, u)| ComponentSummary {
+            name: n.to_owned(),
+            unit: u.to_owned(),
+        });
+        assert_eq!(
+            components_text(&[0.0031415926, 0.0022], &components),
+            "Δx 0.003142 rad, δL 0.002200 m"
+        );
+        assert_eq!(quantity(76.100000000001, "N"), "76.10 N");
+        assert_eq!(
+            components_text(&[1.0, 2.0, 3.0], &components[..1]),
+            "Δx 1.000 rad, c1 2.000, c2 3.000"
+        );
     }
 }

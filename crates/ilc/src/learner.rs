@@ -11,14 +11,66 @@ use crate::trial_domain::q_norm_squared;
 use nalgebra::DVector;
 
 /// When Algorithm 1 stops (the paper's "or j ≥ max_iter" is read as "and j < max_iter").
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StopRule {
     /// Stop once the measure is below this.
-    pub tolerance: f64,
+    pub tolerance: Tolerance,
     /// Which measure: RMS (the paper's tracking tasks) or the final-time error (Regulation).
     pub measure: StopMeasure,
     /// At most this many trials.
     pub max_iterations: usize,
+}
+
+/// What a stop rule's measure must be below.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Tolerance {
+    /// The paper's: one bound on the norm over the output's components (which adds their
+    /// units: rad and m for a robot's coordinates).
+    Aggregate(f64),
+    /// One bound per output component, each in that component's unit: met when every
+    /// component's measure is below its own.
+    PerComponent(Vec<f64>),
+}
+
+impl Tolerance {
+    /// Whether a trial's `aggregate` measure, or its measure per component (`components`), is
+    /// below the tolerance. A component missing from `components` is not met.
+    pub fn met(&self, aggregate: f64, components: &[f64]) -> bool {
+        match self {
+            Tolerance::Aggregate(t) => aggregate < *t,
+            Tolerance::PerComponent(t) => {
+                t.len() == components.len() && components.iter().zip(t).all(|(m, t)| m < t)
+            }
+        }
+    }
+
+    /// The aggregate bound, if it is one (a learning curve of the aggregate RMS can draw it).
+    pub fn aggregate(&self) -> Option<f64> {
+        match self {
+            Tolerance::Aggregate(t) => Some(*t),
+            Tolerance::PerComponent(_) => None,
+        }
+    }
+}
+
+impl StopRule {
+    /// Whether a trial with `metrics` meets the rule's tolerance.
+    pub fn met(&self, metrics: &ErrorMetrics) -> bool {
+        self.met_by(
+            (metrics.rms, &metrics.rms_component),
+            (metrics.final_error, &metrics.final_error_component),
+        )
+    }
+
+    /// [`StopRule::met`] from a trial's RMS and final error, each as (aggregate, per
+    /// component), as a summary records them.
+    pub fn met_by(&self, rms: (f64, &[f64]), final_error: (f64, &[f64])) -> bool {
+        let (aggregate, components) = match self.measure {
+            StopMeasure::Rms => rms,
+            StopMeasure::FinalError => final_error,
+        };
+        self.tolerance.met(aggregate, components)
+    }
 }
 
 /// The error measure a stop rule compares with its tolerance.
@@ -156,11 +208,7 @@ impl Learner {
                 })?;
             let error = tracking_error(&self.reference, &trial);
             let metrics = error_metrics(&self.reference.time, &error, self.lambda);
-            let measure = match self.stop.measure {
-                StopMeasure::Rms => metrics.rms,
-                StopMeasure::FinalError => metrics.final_error,
-            };
-            converged = measure < self.stop.tolerance;
+            converged = self.stop.met(&metrics);
             let last = converged || j + 1 >= self.stop.max_iterations;
             let rejected = safeguard.as_mut().is_some_and(|g| {
                 let cost_error = self.model.trial_cost_error(&self.reference, &trial);
@@ -309,4 +357,39 @@ pub fn pd_baseline<P: Plant + ?Sized>(
         })?;
     let error = tracking_error(reference, &trial);
     Ok((error_metrics(&reference.time, &error, lambda), trial))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Track's miss (issue 18): the angles small, δL 2.2 mm off. The aggregate RMS, adding
+    /// radians to metres, is below 0.005; δL's own RMS is not below 0.5 mm.
+    #[test]
+    fn a_per_component_tolerance_holds_every_component_to_its_own_bound() {
+        let e = |x: f64, y: f64, dl: f64| DVector::from_vec(vec![x, y, dl]);
+        let error = vec![e(0.004, -0.002, 0.0), e(0.003, 0.001, 0.0022)];
+        let metrics = error_metrics(&[0.0, 1.0], &error, 1.0);
+        assert!(metrics.rms < 0.005, "aggregate RMS {}", metrics.rms);
+        let rule = |tolerance, measure| StopRule {
+            tolerance,
+            measure,
+            max_iterations: 10,
+        };
+        let scalar = rule(Tolerance::Aggregate(0.005), StopMeasure::Rms);
+        let tight = Tolerance::PerComponent(vec![0.005, 0.005, 0.0005]);
+        assert!(scalar.met(&metrics));
+        assert!(!rule(tight.clone(), StopMeasure::Rms).met(&metrics));
+        // Loose enough on δL, it holds; one component over its bound is enough to fail.
+        let loose = Tolerance::PerComponent(vec![0.005, 0.005, 0.002]);
+        assert!(rule(loose, StopMeasure::Rms).met(&metrics));
+        let angle = Tolerance::PerComponent(vec![0.003, 0.005, 0.002]);
+        assert!(!rule(angle, StopMeasure::Rms).met(&metrics));
+        // On the final error: |e(t_f)| per component is [0.003, 0.001, 0.0022].
+        let final_ok = Tolerance::PerComponent(vec![0.0031, 0.0011, 0.0023]);
+        assert!(rule(final_ok, StopMeasure::FinalError).met(&metrics));
+        assert!(!rule(tight, StopMeasure::FinalError).met(&metrics));
+        // A tolerance of another length than the output is never met.
+        assert!(!Tolerance::PerComponent(vec![1.0; 2]).met(0.0, &[0.0; 3]));
+    }
 }

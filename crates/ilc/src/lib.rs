@@ -42,7 +42,8 @@ pub use law::{
     TrialDomainGain, Update, initial_guess,
 };
 pub use learner::{
-    IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, pd_baseline,
+    IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, Tolerance,
+    pd_baseline,
 };
 pub use metrics::{ErrorMetrics, error_metrics, tracking_error};
 pub use model::{DEFAULT_INVERSE_DAMPING, LearningModel, MODEL_MIN_BEND};

@@ -2,6 +2,7 @@
 
 use crate::chain::Chain;
 use crate::scalar::Real;
+use crate::segment::Parametrization;
 use nalgebra::{DMatrix, DVector};
 use num_dual::{Dual, Dual2};
 
@@ -19,7 +20,126 @@ pub enum OutputMap {
     TipPosition,
 }
 
+/// One component of a robot's vector (a coordinate, an output, an input): what it is called
+/// and its SI unit, for records a person reads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Component {
+    /// Name, e.g. `Δx`, `θ2`, `δL`, `x`.
+    pub name: String,
+    /// SI unit: `rad`, `m`, `N·m`, `N`, or `mixed` where the component adds several.
+    pub unit: &'static str,
+}
+
+impl Component {
+    fn new(name: impl Into<String>, unit: &'static str) -> Self {
+        Self {
+            name: name.into(),
+            unit,
+        }
+    }
+
+    /// The unit of the generalised force that does work on this coordinate: N·m on an angle,
+    /// N on a length (`mixed` stays `mixed`).
+    pub fn conjugate_force_unit(&self) -> &'static str {
+        match self.unit {
+            "rad" => "N·m",
+            "m" => "N",
+            _ => MIXED,
+        }
+    }
+}
+
+/// The unit of a component that adds quantities of different units.
+const MIXED: &str = "mixed";
+
+/// The one unit of `units`, or `mixed` where they differ (or there are none): the unit of a
+/// sum of them.
+pub fn common_unit(mut units: impl Iterator<Item = &'static str>) -> &'static str {
+    let first = units.next().unwrap_or(MIXED);
+    match units.all(|u| u == first) {
+        true => first,
+        false => MIXED,
+    }
+}
+
+impl Chain {
+    /// The configuration coordinates, in `q`'s order: `φ, θ, δL` (Pcc), `φ, θ0…θo, δL`
+    /// (Poly: the curvature coefficients over the normalised arc length, rad), `Δx, Δy, δL`
+    /// (ΔPCC, `d_Δ` dimensionless); names numbered by segment (from 1) when there are several.
+    pub fn coordinate_components(&self) -> Vec<Component> {
+        let several = self.segments().len() > 1;
+        let mut out = Vec::with_capacity(self.dof());
+        for (i, segment) in self.segments().iter().enumerate() {
+            let suffix = if several {
+                (i + 1).to_string()
+            } else {
+                String::new()
+            };
+            let bends: Vec<String> = match segment.parametrization() {
+                Parametrization::Pcc => vec![format!("φ{suffix}"), format!("θ{suffix}")],
+                // θ's order, then (after `_`) the segment: `θ0_2`.
+                Parametrization::Poly { order } => std::iter::once(format!("φ{suffix}"))
+                    .chain((0..=order).map(|k| match several {
+                        true => format!("θ{k}_{suffix}"),
+                        false => format!("θ{k}"),
+                    }))
+                    .collect(),
+                Parametrization::DeltaPcc { .. } => {
+                    vec![format!("Δx{suffix}"), format!("Δy{suffix}")]
+                }
+            };
+            out.extend(bends.into_iter().map(|name| Component::new(name, "rad")));
+            out.push(Component::new(format!("δL{suffix}"), "m"));
+        }
+        out
+    }
+}
+
 impl OutputMap {
+    /// The output's components on `chain` (`dim(chain)` of them), each named and with its
+    /// unit: `Identity` gives the coordinates, `Sum` their sums (`Σφ`, `Σθ`, `ΣδL` over several
+    /// segments), `TipPosition` `x, y, z` (m) and `Linear` `y0, y1, …` with the unit of the
+    /// coordinates each row weighs (`mixed` if they differ).
+    pub fn components(&self, chain: &Chain) -> Vec<Component> {
+        let q = chain.coordinate_components();
+        match self {
+            OutputMap::Identity => q,
+            OutputMap::TipPosition => ["x", "y", "z"]
+                .into_iter()
+                .map(|n| Component::new(n, "m"))
+                .collect(),
+            OutputMap::Linear(c) => (0..c.nrows())
+                .map(|r| {
+                    let weighed = (0..c.ncols().min(q.len())).filter(|&k| c[(r, k)] != 0.0);
+                    Component::new(format!("y{r}"), common_unit(weighed.map(|k| q[k].unit)))
+                })
+                .collect(),
+            OutputMap::Sum => {
+                // Entry 0 sums each segment's first coordinate, 1 its middle ones, 2 its last.
+                let mut parts: [Vec<usize>; 3] = Default::default();
+                for i in 0..chain.segments().len() {
+                    let r = chain.coordinates(i);
+                    parts[0].push(r.start);
+                    parts[1].extend(r.start + 1..r.end - 1);
+                    parts[2].push(r.end - 1);
+                }
+                let stems = match chain.segments().first().map(|s| s.parametrization()) {
+                    Some(Parametrization::DeltaPcc { .. }) => ["Δx", "Δy", "δL"],
+                    _ => ["φ", "θ", "δL"],
+                };
+                (parts.iter().zip(stems))
+                    .map(|(ks, stem)| {
+                        let name = match ks.as_slice() {
+                            [k] => q[*k].name.clone(),
+                            _ => format!("Σ{stem}"),
+                        };
+                        Component::new(name, common_unit(ks.iter().map(|&k| q[k].unit)))
+                    })
+                    .collect()
+            }
+        }
+    }
+
     /// Output dimension `p` on `chain`.
     pub fn dim(&self, chain: &Chain) -> usize {
         match self {
@@ -110,5 +230,75 @@ impl OutputMap {
             .map(|(&x, &v)| Dual2::new(x, v, T::from(0.0)))
             .collect();
         self.evaluate(chain, &seeded).map(|y| y.v2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segment::Segment;
+
+    fn labels(components: &[Component]) -> Vec<(String, &'static str)> {
+        components
+            .iter()
+            .map(|c| (c.name.clone(), c.unit))
+            .collect()
+    }
+
+    fn owned(v: &[(&str, &'static str)]) -> Vec<(String, &'static str)> {
+        v.iter().map(|(n, u)| ((*n).to_owned(), *u)).collect()
+    }
+
+    #[test]
+    fn components_name_each_output_with_its_unit() {
+        let delta = Chain::new(vec![Segment::new(
+            Parametrization::DeltaPcc { d_delta: 1.0 },
+            0.2,
+        )]);
+        let expected = owned(&[("Δx", "rad"), ("Δy", "rad"), ("δL", "m")]);
+        assert_eq!(labels(&OutputMap::Identity.components(&delta)), expected);
+        assert_eq!(labels(&OutputMap::Sum.components(&delta)), expected);
+        assert_eq!(
+            labels(&OutputMap::TipPosition.components(&delta)),
+            owned(&[("x", "m"), ("y", "m"), ("z", "m")])
+        );
+        let two = Chain::new(vec![
+            Segment::new(Parametrization::Pcc, 0.3),
+            Segment::new(Parametrization::Poly { order: 1 }, 0.3),
+        ]);
+        assert_eq!(
+            labels(&OutputMap::Identity.components(&two)),
+            owned(&[
+                ("φ1", "rad"),
+                ("θ1", "rad"),
+                ("δL1", "m"),
+                ("φ2", "rad"),
+                ("θ0_2", "rad"),
+                ("θ1_2", "rad"),
+                ("δL2", "m"),
+            ])
+        );
+        assert_eq!(
+            labels(&OutputMap::Sum.components(&two)),
+            owned(&[("Σφ", "rad"), ("Σθ", "rad"), ("ΣδL", "m")])
+        );
+        // A row adding an angle to a length has no one unit.
+        let c = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.0, 1.0, 1.0]);
+        let delta_linear = OutputMap::Linear(c).components(&delta);
+        assert_eq!(
+            labels(&delta_linear),
+            owned(&[("y0", "rad"), ("y1", "mixed")])
+        );
+        for (map, chain) in [(OutputMap::Identity, &two), (OutputMap::Sum, &two)] {
+            assert_eq!(map.components(chain).len(), map.dim(chain));
+        }
+        assert_eq!(delta_linear[0].conjugate_force_unit(), "N·m");
+        assert_eq!(expected_force(&delta), ["N·m", "N·m", "N"]);
+    }
+
+    fn expected_force(chain: &Chain) -> Vec<&'static str> {
+        (chain.coordinate_components().iter())
+            .map(Component::conjugate_force_unit)
+            .collect()
     }
 }

@@ -3,28 +3,50 @@
 //! SVG markup, and the only links are relative ones to the run's own files.
 
 use anyhow::Result;
-use softilc_files::{Summary, write_atomically};
+use softilc_files::{
+    ComponentSummary, RunSummary, Summary, quantity, short_number, write_atomically,
+};
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// The figures every run is expected to draw, in page order (any other `figures/*.svg` follows).
 const EXPECTED_FIGURES: [&str; 3] = ["rms", "tracking", "backbone"];
 
-/// The per-iteration columns in page order, with their headings; a field of the summary's
-/// iteration entries not named here gets a column of its own after these, headed by its name.
-const COLUMNS: [(&str, &str); 12] = [
-    ("iteration", "j"),
-    ("rms", "RMS"),
-    ("predicted_rms", "predicted RMS"),
-    ("max_error", "max error"),
-    ("final_error", "final error"),
-    ("lambda_norm", "λ-norm"),
-    ("sigma", "σ̄ (model)"),
-    ("sigma_true_plant", "σ̄ (true plant)"),
-    ("saturated_samples", "saturated samples"),
-    ("shortfall_max", "wrench shortfall max"),
-    ("shortfall_rms", "wrench shortfall RMS"),
-    ("rejected", "rejected"),
+/// What a column's numbers are measured in.
+#[derive(Clone, Copy, PartialEq)]
+enum Unit {
+    /// A count, a ratio or a flag.
+    None,
+    /// The output's (the error's norm adds its components' units).
+    Output,
+    /// The controller input's (the shortfall's norm adds its components' units).
+    Input,
+}
+
+/// The per-iteration columns in page order, with their headings and units; a scalar field of
+/// the summary's iteration entries not named here gets a column of its own after these, headed
+/// by its name. The per-component lists are tabled apart ([`PER_COMPONENT`]).
+const COLUMNS: [(&str, &str, Unit); 12] = [
+    ("iteration", "j", Unit::None),
+    ("rms", "RMS", Unit::Output),
+    ("predicted_rms", "predicted RMS", Unit::Output),
+    ("max_error", "max error", Unit::Output),
+    ("final_error", "final error", Unit::Output),
+    ("lambda_norm", "λ-norm", Unit::Output),
+    ("sigma", "σ̄ (model)", Unit::None),
+    ("sigma_true_plant", "σ̄ (true plant)", Unit::None),
+    ("saturated_samples", "saturated samples", Unit::None),
+    ("shortfall_max", "wrench shortfall max", Unit::Input),
+    ("shortfall_rms", "wrench shortfall RMS", Unit::Input),
+    ("rejected", "rejected", Unit::None),
+];
+
+/// The per-component lists of an iteration entry, with the heading of each component's
+/// column and whose components they are of.
+const PER_COMPONENT: [(&str, &str, Unit); 3] = [
+    ("rms_component", "RMS", Unit::Output),
+    ("final_error_component", "final", Unit::Output),
+    ("shortfall_max_component", "shortfall max", Unit::Input),
 ];
 
 /// Shown for a value the summary does not have (`null`, or no such field).
@@ -32,7 +54,8 @@ const MISSING: &str = "—";
 
 const STYLE: &str = "body{font-family:sans-serif;margin:1.5em auto;max-width:1000px;padding:0 1em;color:#222}\
 h1{margin-bottom:.2em}code{background:#f3f3f3;padding:0 .2em}\
-table{border-collapse:collapse;margin:.5em 0 1.5em}th,td{border:1px solid #ccc;padding:.2em .6em;text-align:right}\
+code{overflow-wrap:anywhere}pre{white-space:pre-wrap;overflow-wrap:anywhere}\
+table{border-collapse:collapse;margin:.5em 0 1.5em;display:block;max-width:100%;overflow-x:auto}th,td{border:1px solid #ccc;padding:.2em .6em;text-align:right}\
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}\
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}\
 .error,p.missing{color:#a00;background:#fff3f3;border-left:4px solid #a00;padding:.3em .6em}\
@@ -55,14 +78,28 @@ pub(crate) fn escape(text: &str) -> String {
     out
 }
 
-/// A number as the page shows it: four decimals in the usual range, scientific outside it.
+/// A number as the page shows it: four significant digits, scientific when tiny or huge.
 fn number(x: f64) -> String {
-    if !x.is_finite() {
-        format!("{x}")
-    } else if x == 0.0 || (1e-3..1e4).contains(&x.abs()) {
-        format!("{x:.4}")
-    } else {
-        format!("{x:.3e}")
+    short_number(x)
+}
+
+/// The unit of a norm over `components`: theirs where they share one, else each once
+/// (`rad, m`: the norm adds them).
+fn norm_unit(components: &[ComponentSummary]) -> String {
+    let mut units: Vec<&str> = Vec::new();
+    for c in components {
+        if !units.contains(&c.unit.as_str()) {
+            units.push(&c.unit);
+        }
+    }
+    units.join(", ")
+}
+
+/// `heading (unit)`, or the heading alone without a unit.
+fn with_unit(heading: &str, unit: &str) -> String {
+    match unit {
+        "" => heading.to_owned(),
+        unit => format!("{heading} ({unit})"),
     }
 }
 
@@ -171,11 +208,11 @@ fn runs_section(html: &mut String, summary: &Summary) {
         };
         let _ = writeln!(
             html,
-            "<section class=\"run\" id=\"run-{index}\"><h3>{controller}</h3>\n<p>{status} after {} iteration(s); initial guess <code>{}</code>; law <code>{}</code>; traces in <a href=\"traces/{}/\"><code>traces/{controller}/</code></a></p>",
+            "<section class=\"run\" id=\"run-{index}\"><h3>{controller}</h3>\n<p>{status} after {} iteration(s); initial guess <code>{}</code>; traces in <a href=\"traces/{}/\"><code>traces/{controller}/</code></a></p>\n<p>Law, as a scenario's <code>controller</code> writes it: <code class=\"law\">{}</code></p>",
             run.iterations,
             escape(&run.initial_guess),
-            escape(&run.law),
             escape(&run.controller),
+            escape(&run.law.to_ron()),
         );
         if let Some(error) = &run.error {
             let _ = writeln!(html, "<p class=\"error\">Error: {}</p>", escape(error));
@@ -191,14 +228,20 @@ fn runs_section(html: &mut String, summary: &Summary) {
                 _ => serde_json::Map::new(),
             })
             .collect();
+        let unit = |u: Unit| match u {
+            Unit::None => String::new(),
+            Unit::Output => norm_unit(&summary.outputs),
+            Unit::Input => norm_unit(&summary.inputs),
+        };
         let mut columns: Vec<(String, String)> = COLUMNS
             .iter()
-            .map(|(key, heading)| ((*key).to_owned(), (*heading).to_owned()))
+            .map(|(key, heading, u)| ((*key).to_owned(), with_unit(heading, &unit(*u))))
             .collect();
         let mut extra: Vec<String> = rows
             .iter()
             .flat_map(|r| r.keys())
-            .filter(|k| !COLUMNS.iter().any(|(c, _)| c == k))
+            .filter(|k| !COLUMNS.iter().any(|(c, _, _)| c == k))
+            .filter(|k| !PER_COMPONENT.iter().any(|(c, _, _)| c == k))
             .cloned()
             .collect();
         extra.sort();
@@ -223,13 +266,70 @@ fn runs_section(html: &mut String, summary: &Summary) {
         if rows.is_empty() {
             html.push_str("<p>No trial finished.</p>\n");
         }
+        components_table(html, summary, run);
         html.push_str("</section>\n");
     }
     html.push_str("</section>\n");
 }
 
+/// A run's errors per output component and shortfall per input component, each column in its
+/// component's unit (nothing for a run without trials).
+fn components_table(html: &mut String, summary: &Summary, run: &RunSummary) {
+    let lists = |i: &softilc_files::IterationSummary| -> [Vec<f64>; 3] {
+        [
+            i.rms_component.clone(),
+            i.final_error_component.clone(),
+            i.shortfall_max_component.clone(),
+        ]
+    };
+    // Each list's width: the widest an iteration has (older summaries have none).
+    let widths: Vec<usize> = (0..PER_COMPONENT.len())
+        .map(|k| {
+            (run.per_iteration.iter().map(|i| lists(i)[k].len()))
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    if run.per_iteration.is_empty() || widths.iter().all(|w| *w == 0) {
+        return;
+    }
+    let _ = write!(
+        html,
+        "<table class=\"components\" data-controller=\"{}\"><thead><tr><th>j</th>",
+        escape(&run.controller)
+    );
+    for ((_, heading, of), &width) in PER_COMPONENT.iter().zip(&widths) {
+        let components = match of {
+            Unit::Input => &summary.inputs,
+            _ => &summary.outputs,
+        };
+        for c in 0..width {
+            let (name, unit) = components
+                .get(c)
+                .map_or((format!("{c}"), ""), |c| (c.name.clone(), c.unit.as_str()));
+            let _ = write!(
+                html,
+                "<th>{}</th>",
+                escape(&with_unit(&format!("{heading} {name}"), unit))
+            );
+        }
+    }
+    html.push_str("</tr></thead><tbody>\n");
+    for i in &run.per_iteration {
+        let _ = write!(html, "<tr><td>{}</td>", i.iteration);
+        for (list, &width) in lists(i).iter().zip(&widths) {
+            for c in 0..width {
+                let _ = write!(html, "<td>{}</td>", optional(list.get(c).copied()));
+            }
+        }
+        html.push_str("</tr>\n");
+    }
+    html.push_str("</tbody></table>\n");
+}
+
 fn baseline_section(html: &mut String, summary: &Summary) {
     html.push_str("<section id=\"pd-baseline\"><h2>PD baseline</h2>\n");
+    let unit = norm_unit(&summary.outputs);
     match (&summary.pd_baseline, &summary.pd_error) {
         (Some(pd), _) => {
             let _ = writeln!(
@@ -237,11 +337,15 @@ fn baseline_section(html: &mut String, summary: &Summary) {
                 "<p>PD output feedback, K<sub>P</sub> = {}, K<sub>V</sub> = {}: RMS {}, max error {}, final error {} (<a href=\"traces/pd.csv\"><code>traces/pd.csv</code></a>).</p>",
                 number(pd.kp),
                 number(pd.kv),
-                number(pd.rms),
-                number(pd.max_error),
-                number(pd.final_error)
+                escape(&quantity(pd.rms, &unit)),
+                escape(&quantity(pd.max_error, &unit)),
+                escape(&quantity(pd.final_error, &unit))
             );
-            html.push_str("<table class=\"comparison\"><thead><tr><th>controller</th><th>RMS first</th><th>RMS last</th><th>PD RMS</th><th>PD / last</th></tr></thead><tbody>\n");
+            let rms = escape(&with_unit("RMS", &unit));
+            let _ = writeln!(
+                html,
+                "<table class=\"comparison\"><thead><tr><th>controller</th><th>{rms} first</th><th>{rms} last</th><th>PD {rms}</th><th>PD / last</th></tr></thead><tbody>"
+            );
             for run in &summary.runs {
                 let first = run.per_iteration.first().map(|i| i.rms);
                 let last = run.per_iteration.last().map(|i| i.rms);
@@ -352,7 +456,9 @@ pub fn write_or_warn(out: &Path, scenario_path: &Path, summary: &Summary) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use softilc_files::{BaselineSummary, IterationSummary, RunSummary};
+    use softilc_files::{
+        BaselineSummary, GainSpec, GainValue, IterationSummary, LawSpec, TermsSpec,
+    };
 
     fn iteration(j: usize, sigma: Option<f64>) -> IterationSummary {
         IterationSummary {
@@ -361,6 +467,8 @@ mod tests {
             max_error: 0.2,
             final_error: 0.05,
             lambda_norm: 0.3,
+            rms_component: vec![0.06 / (j + 1) as f64, 0.08 / (j + 1) as f64, 0.0],
+            final_error_component: vec![0.03, 0.04, 0.0],
             sigma,
             sigma_true_plant: None,
             saturated_samples: 3,
@@ -379,7 +487,17 @@ mod tests {
         RunSummary {
             controller: controller.to_owned(),
             initial_guess: "Model".to_owned(),
-            law: "Law { .. }".to_owned(),
+            law: LawSpec {
+                gain: GainSpec::NormOptimal {
+                    q: GainValue::PerOutput(vec![1.0, 1.0, 1e4]),
+                    r: GainValue::Uniform(1e-4),
+                },
+                kp: GainValue::Uniform(15.0),
+                kv: GainValue::Uniform(0.5),
+                acceleration_weight: 0.0,
+                feedback_terms: TermsSpec::ThroughGain,
+                inverse_damping: 0.3,
+            },
             converged: error.is_none(),
             iterations,
             per_iteration,
@@ -393,6 +511,18 @@ mod tests {
         Summary {
             scenario: "track".to_owned(),
             description: "a path".to_owned(),
+            outputs: [("Δx", "rad"), ("Δy", "rad"), ("δL", "m")]
+                .map(|(name, unit)| ComponentSummary {
+                    name: name.to_owned(),
+                    unit: unit.to_owned(),
+                })
+                .to_vec(),
+            inputs: [("τx", "N·m"), ("τy", "N·m"), ("fz", "N")]
+                .map(|(name, unit)| ComponentSummary {
+                    name: name.to_owned(),
+                    unit: unit.to_owned(),
+                })
+                .to_vec(),
             runs,
             pd_baseline: Some(BaselineSummary {
                 kp: 2.0,
@@ -491,24 +621,67 @@ mod tests {
                 run.per_iteration.len()
             );
         }
-        assert!(html.contains("<th>λ-norm</th>"));
+        assert!(html.contains("<th>λ-norm (rad, m)</th>"));
         assert!(html.contains("<th>σ̄ (true plant)</th>"));
         // The last row has no σ̄, and no row has σ̄ on the true plant.
-        assert!(html.contains(
-            "<td>0.5000</td><td>—</td><td>3</td><td>0.0000</td><td>0.0000</td><td>no</td>"
-        ));
         assert!(
-            html.contains(
-                "<td>—</td><td>—</td><td>3</td><td>0.0000</td><td>0.0000</td><td>no</td>"
-            )
+            html.contains("<td>0.5000</td><td>—</td><td>3</td><td>0</td><td>0</td><td>no</td>")
         );
+        assert!(html.contains("<td>—</td><td>—</td><td>3</td><td>0</td><td>0</td><td>no</td>"));
         assert!(html.contains("<p class=\"error\">Error: diverged</p>"));
         assert!(html.contains("id=\"pd-baseline\""));
         assert!(
-            html.contains("<td>ilc</td><td>0.1000</td><td>0.0250</td><td>0.2000</td><td>8.0×</td>")
+            html.contains(
+                "<td>ilc</td><td>0.1000</td><td>0.02500</td><td>0.2000</td><td>8.0×</td>"
+            )
         );
         assert!(html.contains("scenarios/track.ron"));
         assert!(html.contains("status-complete"));
+    }
+
+    /// The longest run of digits after a decimal point in `text`.
+    fn longest_fraction(text: &str) -> usize {
+        let mut longest = 0;
+        for part in text.split('.').skip(1) {
+            longest = longest.max(part.chars().take_while(char::is_ascii_digit).count());
+        }
+        longest
+    }
+
+    #[test]
+    fn numbers_have_their_precision_and_their_units() {
+        let mut s = summary();
+        // Issue 18: the shortfall column printed 2.2033593117868043 and ran off the page.
+        assert!(format!("{}", 2.2 + 3.4e-15).len() > 16);
+        for i in &mut s.runs[0].per_iteration {
+            i.shortfall_max = 76.10000000000001;
+            i.shortfall_rms = 0.1 + 0.2;
+            i.shortfall_max_component = vec![2.2 + 3.4e-15, 1.6 + 3e-16, 76.1];
+            i.rms_component = vec![std::f64::consts::PI / 1e3, 0.001, 0.0022];
+        }
+        let html = render(&s, Path::new("s.ron"), Path::new("/nonexistent"));
+        assert!(longest_fraction(&html) <= 6, "{}", longest_fraction(&html));
+        assert!(!html.contains("2.200000"), "{html}");
+        // Four significant digits, the unit in the heading.
+        assert!(
+            html.contains("<td>2.200</td><td>1.600</td><td>76.10</td>"),
+            "{html}"
+        );
+        assert!(html.contains("<th>shortfall max τx (N·m)</th><th>shortfall max τy (N·m)</th><th>shortfall max fz (N)</th>"));
+        assert!(html.contains("<th>RMS Δx (rad)</th><th>RMS Δy (rad)</th><th>RMS δL (m)</th>"));
+        assert!(html.contains("<td>0.003142</td><td>0.001000</td><td>0.002200</td>"));
+        assert!(html.contains("<th>final δL (m)</th>"));
+        // A norm over rad and m says both; the shortfall's over N·m and N.
+        assert!(html.contains("<th>RMS (rad, m)</th>"));
+        assert!(html.contains("<th>wrench shortfall max (N·m, N)</th>"));
+        assert!(html.contains("RMS 0.2000 rad, m, max error 0.3000 rad, m"));
+        // No list is dumped into a cell.
+        assert!(!html.contains("<td>[") && !html.contains("<th>shortfall_max_component"));
+        // The law in the scenario's words, not a Debug dump.
+        assert!(html.contains(
+            "<code class=\"law\">gain: NormOptimal(q: [1.0, 1.0, 10000.0], r: 0.0001), kp: 15.0, kv: 0.5, acceleration_weight: 0.0, feedback_terms: ThroughGain, inverse_damping: 0.3</code>"
+        ), "{html}");
+        assert!(!html.contains("LawSpec") && !html.contains("Uniform"));
     }
 
     #[test]

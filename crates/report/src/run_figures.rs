@@ -72,7 +72,7 @@ impl RmsCurves {
     }
 
     /// `figures/rms`: every controller's learning curve, the PD RMS and the tolerance.
-    fn draw(&self, dir: &Path, tolerance: f64) -> Result<()> {
+    fn draw(&self, dir: &Path, tolerance: Option<f64>) -> Result<()> {
         let series: Vec<figures::RmsSeries<'_>> = self
             .curves
             .iter()
@@ -88,14 +88,14 @@ impl RmsCurves {
             &self.title,
             &series,
             self.pd_rms,
-            Some(tolerance),
+            tolerance,
         )
     }
 }
 
 /// `figures/rms` of `summary`: every controller's learning curve, the PD RMS and the
-/// stopping `tolerance`.
-pub fn draw_rms_figure(dir: &Path, summary: &Summary, tolerance: f64) -> Result<()> {
+/// stopping `tolerance` (none for one per component, which the aggregate RMS is not held to).
+pub fn draw_rms_figure(dir: &Path, summary: &Summary, tolerance: Option<f64>) -> Result<()> {
     RmsCurves::of(summary).draw(dir, tolerance)
 }
 
@@ -105,7 +105,7 @@ pub fn draw_run_figures(
     robot: &Robot,
     summary: &Summary,
     traces: &RunTraces,
-    tolerance: f64,
+    tolerance: Option<f64>,
 ) -> Result<()> {
     draw_rms_figure(dir, summary, tolerance)?;
     match &traces.last {

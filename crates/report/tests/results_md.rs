@@ -25,7 +25,9 @@ fn run_summary(name: &str, rms: &[f64], converged: bool, pd: f64) -> String {
     format!(
         r#"{{"scenario": "{name}", "description": "", "complete": true, "rig": null, "pd_error": null,
             "pd_baseline": {{"kp": 10.0, "kv": 0.5, "rms": {pd}, "max_error": {pd}, "final_error": {pd}}},
-            "runs": [{{"controller": "ilc", "initial_guess": "ModelBased", "law": "default",
+            "runs": [{{"controller": "ilc", "initial_guess": "ModelBased", "law": {{"gain": "InputInverse", "kp": 15.0,
+                       "kv": 0.5, "acceleration_weight": 0.0, "feedback_terms": "ThroughGain",
+                       "inverse_damping": 0.0}},
                        "converged": {converged}, "iterations": {}, "error": null, "out_of_reach": null,
                        "per_iteration": [{}]}}]}}"#,
         rms.len(),

@@ -3,7 +3,7 @@
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use softilc_experiment::{RunObserver, Scenario, Sweep, SweepObserver};
-use softilc_files::{RunTraces, Summary, SweepSummary};
+use softilc_files::{ComponentSummary, RunTraces, Summary, SweepSummary, components_text};
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::Path;
@@ -41,7 +41,13 @@ impl Progress {
         Progress::Bar(bar)
     }
 
-    fn iteration(&self, prefix: (&str, &str), report: &ilc::IterationReport) {
+    /// One trial's line; `outputs` names the output's components and their units.
+    fn iteration(
+        &self,
+        prefix: (&str, &str),
+        report: &ilc::IterationReport,
+        outputs: &[ComponentSummary],
+    ) {
         let sigma = match (report.contraction, report.plant_contraction) {
             (Some(model), Some(truth)) if (model - truth).abs() > 5e-4 * model.abs() => {
                 format!("  σ̄ {model:.3} (true plant {truth:.3})")
@@ -53,9 +59,13 @@ impl Progress {
             .predicted_rms
             .map_or(String::new(), |p| format!(" (predicted {p:.5})"))
             + if report.rejected { " rejected" } else { "" };
+        let m = &report.metrics;
         let figures = format!(
-            "RMS {:.5}{predicted}  max {:.5}{sigma}",
-            report.metrics.rms, report.metrics.max_error
+            "RMS {:.5}{predicted}  max {:.5}{sigma}  per component: RMS {}; final {}",
+            m.rms,
+            m.max_error,
+            components_text(&m.rms_component, outputs),
+            components_text(&m.final_error_component, outputs),
         );
         match self {
             Progress::Bar(bar) => {
@@ -125,7 +135,8 @@ impl RunObserver for Reporter {
     fn iteration(&self, scenario: &Scenario, controller: &str, report: &ilc::IterationReport) {
         let progress = self.progress.lock().unwrap_or_else(PoisonError::into_inner);
         if let Some(bar) = progress.get(controller) {
-            bar.iteration((&scenario.spec.name, controller), report);
+            let outputs = scenario.output_components();
+            bar.iteration((&scenario.spec.name, controller), report, &outputs);
         }
     }
 
@@ -154,7 +165,7 @@ impl RunObserver for Reporter {
             bar.finish();
         }
         drop(progress);
-        let tolerance = scenario.stop_rule().tolerance;
+        let tolerance = scenario.stop_rule().tolerance.aggregate();
         let dir = out.join("figures");
         self.draw(scenario, || {
             create_dir(&dir)?;
@@ -170,7 +181,7 @@ impl RunObserver for Reporter {
         traces: Option<&RunTraces>,
     ) {
         if let Some(traces) = traces {
-            let tolerance = scenario.stop_rule().tolerance;
+            let tolerance = scenario.stop_rule().tolerance.aggregate();
             let dir = out.join("figures");
             self.draw(scenario, || {
                 create_dir(&dir)?;

@@ -51,7 +51,11 @@ fn cartesian_circle_learns_the_closed_tip_path_below_a_millimetre() {
     )
     .expect("the run");
     let run = &summary.runs[0];
-    assert!(run.law.contains("NormOptimal"), "{}", run.law);
+    assert!(
+        matches!(run.law.gain, softilc_files::GainSpec::NormOptimal { .. }),
+        "{:?}",
+        run.law
+    );
     assert!(summary.converged(), "{:?}", summary.per_iteration());
     let last = summary.per_iteration().last().expect("trials");
     assert!(last.rms < 1e-3, "RMS {} m", last.rms);

@@ -61,7 +61,7 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
     let stop = s.stop_rule();
     assert_eq!(
         (stop.tolerance, stop.measure, stop.max_iterations),
-        (0.005, StopMeasure::Rms, 10)
+        (ilc::Tolerance::Aggregate(0.005), StopMeasure::Rms, 10)
     );
     match s.input_map() {
         InputMap::Tendons {

@@ -2,7 +2,7 @@
 
 use ilc::{
     FeedbackTerms, InitialGuess, Learner, LearningGain, LearningLaw, LearningModel, PointwiseGain,
-    Reference, StopMeasure, StopRule, initial_guess,
+    Reference, StopMeasure, StopRule, Tolerance, initial_guess,
 };
 use nalgebra::{DMatrix, DVector};
 use sim::{InputMap, PlantDifferences, SimSettings, Trajectory, Twin};
@@ -54,7 +54,7 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
         law,
         reference,
         stop: StopRule {
-            tolerance: 1e-4,
+            tolerance: Tolerance::Aggregate(1e-4),
             measure: StopMeasure::Rms,
             max_iterations,
         },

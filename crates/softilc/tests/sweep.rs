@@ -328,10 +328,16 @@ fn bad_overrides_fail_before_anything_runs_and_name_the_file_and_field() {
             "takes a number or a list of numbers",
         ),
         (
-            "kind-list",
+            "kind-name",
+            "stop.tolerance",
+            "\"tight\"",
+            "takes a number > 0, or a list of numbers > 0",
+        ),
+        (
+            "tolerance-length",
             "stop.tolerance",
             "[0.1, 0.2]",
-            "takes a number > 0",
+            "stop.tolerance has 2 entries, the robot's output has 3 components",
         ),
         ("variant", "law", "\"papr\"", "no variant \"papr\""),
         (
@@ -526,7 +532,10 @@ fn overrides_set_the_typed_scenario() {
     assert_eq!(spec.controller.acceleration_weight, 0.5);
     assert_eq!(spec.controller.q_filter_hz, Some(4.0));
     assert_eq!(spec.controller.pretension, Some(2.0));
-    assert_eq!((spec.stop.max_iterations, spec.stop.tolerance), (3, 0.01));
+    assert_eq!(
+        (spec.stop.max_iterations, &spec.stop.tolerance),
+        (3, &softilc_files::GainValue::Uniform(0.01))
+    );
     assert_eq!(spec.plant.measurement_noise.component(0), 1e-3);
     assert_eq!(spec.plant.actuator_noise, 0.05);
     assert_eq!(spec.plant.initial_error, [0.01, 0.0, 0.0]);
@@ -545,9 +554,18 @@ fn overrides_set_the_typed_scenario() {
     assert_eq!(spec.controller.kp.component(0), 25.0);
     assert_eq!(spec.controller.acceleration_weight, 1.0);
     // A failed override leaves the field as it was.
-    let before = spec.stop.tolerance;
+    let before = spec.stop.tolerance.clone();
     assert!(apply_override(&mut spec, "stop.tolerance", &SweepValue::Number(f64::NAN)).is_err());
+    let negative = SweepValue::List(vec![0.01, -1.0, 0.01]);
+    assert!(apply_override(&mut spec, "stop.tolerance", &negative).is_err());
     assert_eq!(spec.stop.tolerance, before);
+    // One tolerance per output component.
+    let per_component = SweepValue::List(vec![0.01, 0.01, 1e-3]);
+    apply_override(&mut spec, "stop.tolerance", &per_component).expect("a list");
+    assert_eq!(
+        spec.stop.tolerance,
+        softilc_files::GainValue::PerOutput(vec![0.01, 0.01, 1e-3])
+    );
 }
 
 #[test]
