@@ -5,6 +5,9 @@
 
 RUN_DIR is a `softilc run` output folder (summary.json, index.html, figures/). Checks:
 - the screenshot (1200x3000) is a real PNG of that size, over 20 KB, with many colours;
+- the page fits a 1200 px wide window: the document is no wider than the viewport (its
+  scrollWidth, measured by a script added to a copy of the page, at most 1200 px), so that no
+  table or line runs off the page; a self-test first requires a 2000 px wide page to fail it;
 - the DOM Chromium built holds the scenario's name, one <figure id="figure-STEM"> with an
   <svg> inside for every figures/STEM.svg, one table per controller with one row per
   iteration of summary.json, the PD baseline section and every error message;
@@ -247,6 +250,42 @@ def check_dom(dom_text, run_dir, summary):
     print(f"DOM: {len(stems)} inline SVG figures ({', '.join(stems)}); iteration rows {rows}; PD section; no external resource")
 
 
+# --- the width ---------------------------------------------------------------------------------
+
+MEASURE = (
+    "<script>document.body.setAttribute('data-scroll-width',"
+    " String(document.documentElement.scrollWidth));</script>"
+)
+
+
+def scroll_width(page, tmp, netlog):
+    """The document's scrollWidth (px) in a WINDOW-wide viewport: a copy of `page` with a
+    script that writes it on <body>, rendered with --dump-dom (the page itself has no script)."""
+    text = open(page, encoding="utf-8").read()
+    copy = os.path.join(tmp, "measure.html")
+    with open(copy, "w", encoding="utf-8") as f:
+        at = text.rfind("</body>")
+        f.write(text[:at] + MEASURE + text[at:] if at >= 0 else text + MEASURE)
+    dom = chromium(copy, f"--window-size={WINDOW[0]},{WINDOW[1]}", "--dump-dom", netlog=netlog)
+    found = re.search(r'data-scroll-width="(\d+)"', dom)
+    if not found:
+        fail("the width measure found no scrollWidth in the DOM (did the script run?)")
+    return int(found.group(1))
+
+
+def check_width(page, tmp, netlog):
+    wide = os.path.join(tmp, "wide.html")
+    with open(wide, "w") as f:
+        f.write('<!DOCTYPE html><html><body><div style="width:2000px">wide</div></body></html>')
+    seen = scroll_width(wide, tmp, os.path.join(tmp, "netlog-wide.json"))
+    if seen <= WINDOW[0]:
+        fail(f"self-test: a 2000 px wide page measured {seen} px, not over {WINDOW[0]}")
+    width = scroll_width(page, tmp, netlog)
+    if width > WINDOW[0]:
+        fail(f"the page is {width} px wide in a {WINDOW[0]} px window: something runs off the page")
+    print(f"width: {width} px in a {WINDOW[0]} px window (self-test: a 2000 px page measured {seen} px)")
+
+
 # --- the net log ------------------------------------------------------------------------------
 
 
@@ -296,7 +335,11 @@ def main():
     try:
         self_test(tmp)
         shot = os.path.join(tmp, "screenshot.png")
-        netlogs = [os.path.join(tmp, "netlog-screenshot.json"), os.path.join(tmp, "netlog-dom.json")]
+        netlogs = [
+            os.path.join(tmp, "netlog-screenshot.json"),
+            os.path.join(tmp, "netlog-dom.json"),
+            os.path.join(tmp, "netlog-width.json"),
+        ]
         chromium(page, f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--screenshot={shot}", netlog=netlogs[0])
         if not os.path.isfile(shot):
             fail("chromium wrote no screenshot")
@@ -306,6 +349,7 @@ def main():
         check_screenshot(shot)
         dom = chromium(page, "--dump-dom", netlog=netlogs[1])
         check_dom(dom, run_dir, summary)
+        check_width(page, tmp, netlogs[2])
         browser = 0
         for netlog in netlogs:
             ours, theirs = page_requests(netlog)
