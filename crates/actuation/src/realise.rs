@@ -350,7 +350,8 @@ impl TensionMap {
             }
         } else {
             // |F| ≤ 2: a 1 × 1 or 2 × 2 normal equation.
-            let col = |a: usize| Vector3::new(self.w[(0, f[a])], self.w[(1, f[a])], self.w[(2, f[a])]);
+            let col =
+                |a: usize| Vector3::new(self.w[(0, f[a])], self.w[(1, f[a])], self.w[(2, f[a])]);
             let mut h = [[0.0; 2]; 2];
             let mut b = [0.0; 2];
             for a in 0..f.len() {

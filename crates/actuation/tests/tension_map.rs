@@ -1,7 +1,7 @@
 //! The tendon map `v → u`: realisable wrenches delivered exactly within the limits, the others
 //! as nearly as the limits allow, and the realisable set's least compression.
 
-use actuation::{TensionLimits, TensionMap, Tendons};
+use actuation::{Tendons, TensionLimits, TensionMap};
 use nalgebra::{DMatrix, DVector, Matrix3};
 use proptest::prelude::*;
 
@@ -23,7 +23,7 @@ fn map(tendons: usize) -> TensionMap {
 
 fn within_limits(u: &[f64]) -> bool {
     u.iter()
-        .all(|&x| x >= LIMITS.min - 1e-9 && x <= LIMITS.max + 1e-9)
+        .all(|&x| (LIMITS.min - 1e-9..=LIMITS.max + 1e-9).contains(&x))
 }
 
 proptest! {
@@ -112,10 +112,16 @@ fn bending_compresses_by_the_least_the_moment_needs() {
     // f_z = 0 lands on that least compression.
     let metric = Matrix3::from_diagonal(&nalgebra::Vector3::new(1e10, 1e10, 1.0));
     let v = map.nearest_realisable(&[0.0, 2.5, 0.0], &metric);
-    assert!((v[1] - 2.5).abs() < 1e-4 && (v[2] - expected).abs() < 1e-3, "{v}");
+    assert!(
+        (v[1] - 2.5).abs() < 1e-4 && (v[2] - expected).abs() < 1e-3,
+        "{v}"
+    );
     // A realisable request comes back unchanged.
     let inside = map.nearest_realisable(&[0.0, 2.5, -60.0], &metric);
-    assert!((inside - nalgebra::Vector3::new(0.0, 2.5, -60.0)).norm() < 1e-9, "{inside}");
+    assert!(
+        (inside - nalgebra::Vector3::new(0.0, 2.5, -60.0)).norm() < 1e-9,
+        "{inside}"
+    );
 }
 
 /// A map it cannot make says so.

@@ -27,6 +27,9 @@ pub struct Projection {
     pub withheld_output_share: Vec<f64>,
 }
 
+/// An update made realisable, and what that cost.
+pub type Realised = (Vec<DVector<f64>>, Projection);
+
 impl LearningModel {
     /// `∂ÿ/∂v = ∂h M⁻¹ A P` (outputs × p) at `(q, q̇)`: the output acceleration per unit of
     /// controller input (`sample`, `time` name the state in errors).
@@ -85,7 +88,7 @@ impl LearningModel {
         next: &[DVector<f64>],
         weights: Option<&DVector<f64>>,
         follow_moments: bool,
-    ) -> Result<Option<(Vec<DVector<f64>>, Projection)>, LawError> {
+    ) -> Result<Option<Realised>, LawError> {
         let Some(map) = self.tension_map() else {
             return Ok(None);
         };
@@ -112,8 +115,8 @@ impl LearningModel {
             // (tendons only pull: bending compresses); it follows the moments as they change.
             let mut candidate = v.clone();
             if let Some(p) = previous.get(k).filter(|_| follow_moments) {
-                candidate[2] += map.least_compression([v[0], v[1]])
-                    - map.least_compression([p[0], p[1]]);
+                candidate[2] +=
+                    map.least_compression([v[0], v[1]]) - map.least_compression([p[0], p[1]]);
             }
             let nearest = map.nearest_realisable(candidate.as_slice(), &metric);
             let out = DVector::from_column_slice(nearest.as_slice());

@@ -85,7 +85,7 @@ impl TendonDrive {
     pub fn new(map: TensionMap, motor: MotorModel) -> Self {
         Self {
             tendons: map.tendons(),
-            inputs: InputMap::Tendons(map),
+            inputs: InputMap::Tendons(Box::new(map)),
             motor,
         }
     }

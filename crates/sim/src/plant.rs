@@ -24,7 +24,7 @@ pub enum InputMap {
     /// space of `W`: bending by one tendon alone), or, for a request no tensions can deliver,
     /// as nearly as the limits allow. Pre-tension adds `fz = −m ū` (tendons only pull), which
     /// the learning absorbs like any other repeatable force.
-    Tendons(TensionMap),
+    Tendons(Box<TensionMap>),
 }
 
 impl InputMap {
@@ -34,7 +34,7 @@ impl InputMap {
         pretension: f64,
         limits: TensionLimits,
     ) -> Result<Self, actuation::ActuationError> {
-        TensionMap::new(p, pretension, limits).map(InputMap::Tendons)
+        TensionMap::new(p, pretension, limits).map(|m| InputMap::Tendons(Box::new(m)))
     }
 
     /// Controller input dimension `p` for `m` actuators.

@@ -31,7 +31,10 @@ fn component_rms(trace: &std::path::Path) -> Vec<f64> {
     let mut sums = [0.0; 3];
     let mut n = 0.0;
     for line in lines {
-        let cells: Vec<f64> = line.split(',').map(|c| c.parse().expect("number")).collect();
+        let cells: Vec<f64> = line
+            .split(',')
+            .map(|c| c.parse().expect("number"))
+            .collect();
         for (s, &c) in sums.iter_mut().zip(&columns) {
             *s += cells[c] * cells[c];
         }
@@ -93,8 +96,7 @@ fn a_reachable_reference_is_never_projected() {
     let file = dir.join("small.ron");
     std::fs::write(&file, text).expect("write");
     let s = load_scenario(&file).expect("scenario");
-    let summary =
-        run_scenario(&s, &RunOptions::simulated(dir.join("out"), true)).expect("runs");
+    let summary = run_scenario(&s, &RunOptions::simulated(dir.join("out"), true)).expect("runs");
     let run = &summary.runs[0];
     assert!(run.out_of_reach.is_none(), "{:?}", run.out_of_reach);
     for r in &run.per_iteration {
