@@ -160,6 +160,7 @@ pub fn out_of_reach(
 ) -> Option<String> {
     let many = reach.beyond as f64 > OUT_OF_REACH_FRACTION * reach.samples as f64;
     let worst = reach.worst.as_ref().filter(|_| many)?;
+    let labels = (scenario.robot.output).components(scenario.robot.model.chain());
     let components: Vec<String> = (0..last.rms.len())
         .filter(|&i| {
             let error = if last.final_measure {
@@ -171,8 +172,11 @@ pub fn out_of_reach(
                 && error > OUT_OF_REACH_FRACTION * component_scale(reference, i)
         })
         .map(|i| {
+            let (name, unit) = labels
+                .get(i)
+                .map_or((format!("y{i}"), ""), |c| (c.name.clone(), c.unit));
             format!(
-                "y{i} (RMS {}, {} at the end)",
+                "{name} (RMS {} {unit}, {} {unit} at the end)",
                 short(last.rms[i]),
                 short(last.last[i])
             )

@@ -76,8 +76,8 @@ fn track_learns_an_input_the_tendons_deliver() {
     assert!(bending <= before * 1.1, "bending RMS {rms:?}");
     // δL cannot reach its target: the run says which component, how far and why.
     let line = run.out_of_reach.as_deref().expect("δL is out of reach");
-    assert!(line.contains("y2 (RMS "), "{line}");
-    assert!(!line.contains("y0") && !line.contains("y1"), "{line}");
+    assert!(line.contains("for δL (RMS "), "{line}");
+    assert!(!line.contains("Δx") && !line.contains("Δy"), "{line}");
     assert!(line.contains("tendons only pull"), "{line}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -17,6 +17,7 @@ struct PaperClaims {
     hits_recovered: &'static str,
     load_learned: &'static str,
     underactuated: &'static str,
+    high_gain: &'static str,
 }
 
 /// The paper's claims (Sec. V-D): the one place they are written.
@@ -29,6 +30,7 @@ const PAPER_CLAIMS: PaperClaims = PaperClaims {
     hits_recovered: "the hits at j = {hits} show, and are recovered",
     load_learned: "the 200 g load is learned",
     underactuated: "the underactuated 2PCC and Poly are tracked",
+    high_gain: "higher gains converge faster (2PCC, Table I)",
 };
 
 /// The scenarios with a PD baseline the "ILC beats PD" row compares on.
@@ -65,6 +67,7 @@ pub(super) fn claims_table(runs: &Runs, points: &[SpeedPoint], hits: &[usize]) -
         hits_row(runs, hits),
         load_row(runs),
         underactuated_row(runs),
+        high_gain_row(runs),
     ];
     for (claim, verdict, numbers) in rows {
         table.push_str(&format!("| {claim} | {verdict} | {numbers} |\n"));
@@ -188,6 +191,28 @@ fn speed_row(points: &[SpeedPoint]) -> Row {
         slow.2,
     );
     (claim, verdict, numbers)
+}
+
+/// The shipped law's high gains (`sim-2pcc-high-gain`) against its default ones (`sim-2pcc`):
+/// both must converge, the high gains in fewer trials (docs/learning.md, "High gains").
+fn high_gain_row(runs: &Runs) -> Row {
+    let trials = |name: &str| {
+        runs.run(name, "ilc")
+            .filter(|r| r.converged)
+            .map(|r| r.iterations)
+    };
+    let (high, default) = (trials("sim-2pcc-high-gain"), trials("sim-2pcc"));
+    let show =
+        |n: Option<usize>| n.map_or_else(|| "not converged".to_owned(), |n| format!("{n} trials"));
+    (
+        PAPER_CLAIMS.high_gain.to_owned(),
+        yes_or(high.zip(default).is_some_and(|(h, d)| h < d), "no"),
+        format!(
+            "default law, high gains {} vs default gains {} (eq. 34's own high gains do not converge)",
+            show(high),
+            show(default)
+        ),
+    )
 }
 
 fn not_measured(claim: String) -> Row {
