@@ -233,7 +233,8 @@ impl TensionMap {
             self.active_set_iterations(&request, metric, metric_inv, lo, hi, &mut x, &mut active);
         }
         for j in 0..m {
-            u[j] = self.pretension + x[j];
+            // Exactly on a limit where the solution holds a tendon there.
+            u[j] = (self.pretension + x[j]).clamp(self.limits.min, self.limits.max);
         }
         active
     }

@@ -96,6 +96,8 @@ struct RunSetup<'a> {
     inertia_bounds: Vec<f64>,
     /// Where the reference's wrench is beyond the tendons (on the model).
     reach: ReferenceReach,
+    /// The run is on the rig (emulated or real), not the twin.
+    on_hardware: bool,
 }
 
 impl<'a> RunSetup<'a> {
@@ -103,6 +105,7 @@ impl<'a> RunSetup<'a> {
         let plan = scenario.plan(Target::on_hardware(on_hardware))?;
         Ok(Self {
             reach: reference_reach(&plan.model, &plan.reference, &plan.start),
+            on_hardware,
             scenario,
             twin: plan.twin,
             trajectory: plan.trajectory,
@@ -228,6 +231,14 @@ impl RunContext<'_> {
         // The schedule runs the baseline before any controller that starts from it.
         let state = self.lock();
         match (&state.pd_trial, &state.summary.pd_error) {
+            // What the PD trial's tendons delivered (the twin's PD drive saturates; the rig's
+            // delivers through the learning's own map, which the learner applies to u₀).
+            (Some(trial), _) if !self.setup.on_hardware => Ok((trial.input.iter())
+                .map(|v| {
+                    let delivered = self.setup.twin.inputs.delivered_saturating(v.as_slice());
+                    DVector::from_vec(delivered)
+                })
+                .collect()),
             (Some(trial), _) => Ok(trial.input.clone()),
             (None, Some(e)) => Err(format!(
                 "initial guess: Baseline starts from the PD baseline's trial, which failed: {e}"

@@ -26,7 +26,7 @@ enum Unit {
 /// The per-iteration columns in page order, with their headings and units; a scalar field of
 /// the summary's iteration entries not named here gets a column of its own after these, headed
 /// by its name. The per-component lists are tabled apart ([`PER_COMPONENT`]).
-const COLUMNS: [(&str, &str, Unit); 12] = [
+const COLUMNS: [(&str, &str, Unit); 13] = [
     ("iteration", "j", Unit::None),
     ("rms", "RMS", Unit::Output),
     ("predicted_rms", "predicted RMS", Unit::Output),
@@ -36,6 +36,7 @@ const COLUMNS: [(&str, &str, Unit); 12] = [
     ("sigma", "σ̄ (model)", Unit::None),
     ("sigma_true_plant", "σ̄ (true plant)", Unit::None),
     ("saturated_samples", "saturated samples", Unit::None),
+    ("projected_samples", "samples the limits cut", Unit::None),
     ("shortfall_max", "wrench shortfall max", Unit::Input),
     ("shortfall_rms", "wrench shortfall RMS", Unit::Input),
     ("rejected", "rejected", Unit::None),
@@ -43,10 +44,11 @@ const COLUMNS: [(&str, &str, Unit); 12] = [
 
 /// The per-component lists of an iteration entry, with the heading of each component's
 /// column and whose components they are of.
-const PER_COMPONENT: [(&str, &str, Unit); 3] = [
+const PER_COMPONENT: [(&str, &str, Unit); 4] = [
     ("rms_component", "RMS", Unit::Output),
     ("final_error_component", "final", Unit::Output),
     ("shortfall_max_component", "shortfall max", Unit::Input),
+    ("withheld_max_component", "withheld max", Unit::Input),
 ];
 
 /// Shown for a value the summary does not have (`null`, or no such field).
@@ -275,11 +277,12 @@ fn runs_section(html: &mut String, summary: &Summary) {
 /// A run's errors per output component and shortfall per input component, each column in its
 /// component's unit (nothing for a run without trials).
 fn components_table(html: &mut String, summary: &Summary, run: &RunSummary) {
-    let lists = |i: &softilc_files::IterationSummary| -> [Vec<f64>; 3] {
+    let lists = |i: &softilc_files::IterationSummary| -> [Vec<f64>; 4] {
         [
             i.rms_component.clone(),
             i.final_error_component.clone(),
             i.shortfall_max_component.clone(),
+            i.withheld_max_component.clone(),
         ]
     };
     // Each list's width: the widest an iteration has (older summaries have none).
@@ -625,11 +628,16 @@ mod tests {
         }
         assert!(html.contains("<th>λ-norm (rad, m)</th>"));
         assert!(html.contains("<th>σ̄ (true plant)</th>"));
-        // The last row has no σ̄, and no row has σ̄ on the true plant.
+        // The last row has no σ̄, and no row has σ̄ on the true plant (then saturated,
+        // projected samples, shortfall max and RMS, rejected).
+        assert!(html.contains(
+            "<td>0.5000</td><td>—</td><td>3</td><td>0</td><td>0</td><td>0</td><td>no</td>"
+        ));
         assert!(
-            html.contains("<td>0.5000</td><td>—</td><td>3</td><td>0</td><td>0</td><td>no</td>")
+            html.contains(
+                "<td>—</td><td>—</td><td>3</td><td>0</td><td>0</td><td>0</td><td>no</td>"
+            )
         );
-        assert!(html.contains("<td>—</td><td>—</td><td>3</td><td>0</td><td>0</td><td>no</td>"));
         assert!(html.contains("<p class=\"error\">Error: diverged</p>"));
         assert!(html.contains("id=\"pd-baseline\""));
         assert!(

@@ -86,6 +86,54 @@ impl InputMap {
         }
     }
 
+    /// `u = clamp(ū 1 + P v, u_min, u_max)`, a plain saturated drive: how the PD baseline's
+    /// feedback reaches the tendons (a feedback law knows nothing of the realisable set, and
+    /// its high gains through the free tendons of [`InputMap::apply`] make the trial too stiff
+    /// to integrate: sim-poly's PD at `K_P = 10⁴` exceeded 200 000 steps by t = 0.7 s).
+    /// Returns whether any tension was clamped.
+    pub fn apply_saturating<T: Real>(&self, v: &[T], u: &mut [T]) -> bool {
+        match self {
+            InputMap::Direct => {
+                u.copy_from_slice(v);
+                false
+            }
+            InputMap::Tendons(map) => {
+                let (p, limits) = (map.p(), map.limits());
+                let mut saturated = false;
+                for (j, uj) in u.iter_mut().enumerate() {
+                    let mut x = T::from(map.pretension());
+                    for (k, &vk) in v.iter().enumerate() {
+                        x += vk * T::from(p[(j, k)]);
+                    }
+                    *uj = if x.re() < limits.min {
+                        saturated = true;
+                        T::from(limits.min)
+                    } else if x.re() > limits.max {
+                        saturated = true;
+                        T::from(limits.max)
+                    } else {
+                        x
+                    };
+                }
+                saturated
+            }
+        }
+    }
+
+    /// The controller input that [`InputMap::apply_saturating`] delivers for `v`:
+    /// `W (clamp(ū 1 + P v) − ū 1)` (what the PD baseline's tendons gave the arm), `v` itself
+    /// for direct actuation.
+    pub fn delivered_saturating(&self, v: &[f64]) -> Vec<f64> {
+        match self {
+            InputMap::Direct => v.to_vec(),
+            InputMap::Tendons(map) => {
+                let mut u = vec![0.0; map.tendons()];
+                self.apply_saturating(v, &mut u);
+                map.delivered(&u).iter().copied().collect()
+            }
+        }
+    }
+
     /// The wrench map `W` (p × m) whose pseudo-inverse is `P` (`W P = I`): the wrench
     /// `[τx, τy, fz]` that tensions `u` deliver is `W (u − ū 1)`. `None` for direct actuation.
     pub fn wrench_map(&self) -> Option<DMatrix<f64>> {

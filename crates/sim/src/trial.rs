@@ -207,7 +207,10 @@ impl Rhs<'_> {
         }
         u.clear();
         u.resize(self.twin.model.inputs(), T::from(0.0));
-        self.twin.inputs.apply(v, u)
+        match self.feedback {
+            Some(_) => self.twin.inputs.apply_saturating(v, u),
+            None => self.twin.inputs.apply(v, u),
+        }
     }
 
     fn eval<T: Real>(

@@ -69,16 +69,24 @@ mod input_map {
         let s = map.shortfall(&v, &u);
         assert!((s - DVector::from_column_slice(&[0.0, 0.0, -44.0])).norm() < 1e-9);
         assert!(InputMap::falls_short(&map.shortfall(&v, &u), &v));
-        // τx = 20 N·m asks ±200 N of tendons 2 and 4: u = [1, 0.1, 1, 100], so
-        // u − ū = [0, −0.9, 0, 99], W (u − ū) = [0.05 · 99.9, 0, −98.1] and the shortfall is
-        // [20 − 4.995, 0, 98.1].
+        // τx = 20 N·m asks ±200 N of tendons 2 and 4. The saturated drive of the PD baseline
+        // clamps: u = [1, 0.1, 1, 100], so u − ū = [0, −0.9, 0, 99], W (u − ū) =
+        // [0.05 · 99.9, 0, −98.1] and the shortfall is [20 − 4.995, 0, 98.1].
         let v = [20.0, 0.0, 0.0];
-        map.apply(&v, &mut u);
+        map.apply_saturating(&v, &mut u);
         assert_eq!(u, [1.0, 0.1, 1.0, 100.0]);
-        let s = map.shortfall(&v, &u);
+        let clamped = map.shortfall(&v, &u);
         let expected = DVector::from_column_slice(&[15.005, 0.0, 98.1]);
-        assert!((&s - &expected).norm() < 1e-9, "{s}");
+        assert!((&clamped - &expected).norm() < 1e-9, "{clamped}");
+        // The learning's map gives the most moment the limits allow, tendon 4 at 100 N and
+        // the others at their minimum (τx = 0.05 · 99.9), and falls short by less in the
+        // tension metric (W Wᵀ)⁻¹ = diag(200, 200, 1/4).
+        map.apply(&v, &mut u);
+        assert_eq!(u, [0.1, 0.1, 0.1, 100.0]);
+        let s = map.shortfall(&v, &u);
         assert!(InputMap::falls_short(&s, &v));
+        let metric = |s: &DVector<f64>| 200.0 * (s[0] * s[0] + s[1] * s[1]) + s[2] * s[2] / 4.0;
+        assert!(metric(&s) < metric(&clamped), "{s} vs {clamped}");
     }
 
     #[test]

@@ -87,9 +87,12 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
     let sigma = first["sigma"].as_f64().expect("σ̄ of the first update");
     assert!(sigma <= 1.0 + 1e-12, "σ̄ = {sigma}");
     assert_eq!(summary["runs"][0]["converged"], true, "{summary}");
+    // Converged, but δL cannot reach its target while the arm bends (tendons only pull): the
+    // run names that component alone.
+    let line = summary["runs"][0]["out_of_reach"].as_str().unwrap_or("");
     assert!(
-        summary["runs"][0]["out_of_reach"].is_null(),
-        "a converged run is within reach"
+        line.starts_with("reference out of reach for δL (") && !line.contains("Δx"),
+        "{line}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -156,18 +159,18 @@ fn a_reference_beyond_the_tension_limits_says_so_in_one_line() {
     let line = summary["runs"][0]["out_of_reach"]
         .as_str()
         .expect("the out-of-reach line");
+    // The bends need more than 20 N: every component misses, and the line says where and why.
     assert!(
-        line.starts_with(
-            "reference out of reach: tendons fall short of the requested wrench by up to "
-        ) && line.ends_with(" of 201 samples in the last trial"),
+        line.starts_with("reference out of reach for Δx (")
+            && line.contains("beyond the tendons on 201 of 201 samples")
+            && line.contains("tensions within [0.100, 20.0] N give at best"),
         "{line}"
     );
+    // The learning asked for more than the tendons give, and was cut to what they give.
+    let first = &summary["runs"][0]["per_iteration"][0];
+    assert!(first["projected_samples"].as_u64().expect("count") > 10);
     let last = &summary["runs"][0]["per_iteration"][1];
-    assert!(last["saturated_samples"].as_u64().expect("count") > 10);
-    assert!(
-        last["shortfall_max"].as_f64().expect("max")
-            >= last["shortfall_rms"].as_f64().expect("rms")
-    );
+    assert_eq!(last["saturated_samples"].as_u64(), Some(0));
     let printed = String::from_utf8_lossy(&run.stderr);
     assert_eq!(
         printed.matches("reference out of reach").count(),

@@ -161,9 +161,9 @@ fn check_refuses_an_initial_guess_that_cannot_be_built_as_run_does() {
         robot("rig-delta-pcc-tip.ron")
     );
     let path = write(&dir, "far.ron", &text);
-    // The variant's `initial_guess` is on line 8, column 31 of the file.
+    // The reference (line 5, column 5) leaves the workspace, so eq. (25) has no `q_d`.
     let located = format!(
-        "{}:8:31: controller eq25: initial guess ModelBased: ",
+        "{}:5:5: initial_guess: ModelBased: the reference leaves the workspace at t = ",
         path.display()
     );
     let checked = check(&path);

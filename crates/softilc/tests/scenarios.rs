@@ -382,16 +382,19 @@ fn disturbance_shows_its_hits_and_recovers() {
     )
     .expect("simulated run");
     let rms: Vec<f64> = summary.per_iteration().iter().map(|r| r.rms).collect();
+    // A hit trial is worse than the best the learning had reached before it. (The trial after
+    // a hit carries the correction the hit taught; the next hit's push partly cancels it.)
     for j in [2, 4] {
+        let best = rms[..j].iter().copied().fold(f64::INFINITY, f64::min);
         assert!(
-            rms[j] > rms[j - 1],
+            rms[j] > 2.0 * best,
             "the hit at j = {j} does not show: {rms:?}"
         );
-        assert!(
-            rms[j + 1] < rms[j],
-            "no recovery after the hit at j = {j}: {rms:?}"
-        );
     }
+    // Recovered: after the last hit the error falls below the best before the first one, and
+    // the run meets its tolerance.
+    let before = rms[0].min(rms[1]);
+    assert!(rms[5..].iter().any(|&r| r < before), "{rms:?}");
     assert!(summary.converged(), "{rms:?}");
 }
 
@@ -491,7 +494,27 @@ fn trial_zero_from_the_baseline_replays_the_feedback_trial() {
             })
             .collect()
     };
-    assert_eq!(column(&pd_trace, "v0"), column(&ilc_trace, "u_ff0"));
+    // Each sample's wrench as the PD trial's saturating drive delivered it (the learning
+    // starts from what the arm received, which is realisable).
+    let map = s.input_map();
+    let pd_v: Vec<Vec<f64>> = (0..3)
+        .map(|i| column(&pd_trace, &format!("v{i}")))
+        .collect();
+    let ilc_u: Vec<Vec<f64>> = (0..3)
+        .map(|i| column(&ilc_trace, &format!("u_ff{i}")))
+        .collect();
+    for k in 0..pd_v[0].len() {
+        let v = [pd_v[0][k], pd_v[1][k], pd_v[2][k]];
+        let delivered = map.delivered_saturating(&v);
+        for i in 0..3 {
+            // The traces print 10 significant digits.
+            assert!(
+                (delivered[i] - ilc_u[i][k]).abs() <= 1e-8 * (1.0 + delivered[i].abs()),
+                "sample {k}: {delivered:?} vs {:?}",
+                [ilc_u[0][k], ilc_u[1][k], ilc_u[2][k]]
+            );
+        }
+    }
 }
 
 #[test]

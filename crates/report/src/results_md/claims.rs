@@ -239,9 +239,15 @@ fn hits_row(runs: &Runs, hits: &[usize]) -> Row {
         .hits_recovered
         .replace("{hits}", &spoken_list(hits));
     let run = runs.run("disturbance", "ilc");
+    // A hit shows when its trial is worse than the best the learning had reached before it
+    // (the trial after a hit carries the correction the hit taught, which the next hit's push
+    // partly cancels); recovered means the run still meets its tolerance.
     let shown = |rms: &[f64]| {
-        hits.iter()
-            .all(|&j| j >= 1 && j < rms.len() && rms[j] > rms[j - 1])
+        hits.iter().all(|&j| {
+            j >= 1
+                && j < rms.len()
+                && rms[j] > rms[..j].iter().copied().fold(f64::INFINITY, f64::min)
+        })
     };
     let verdict = yes_or(run.is_some_and(|r| r.converged && shown(&r.rms())), "no");
     let numbers = run.map_or_else(String::new, |r| {
