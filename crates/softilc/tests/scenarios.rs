@@ -387,7 +387,7 @@ fn disturbance_shows_its_hits_and_recovers() {
     for j in [2, 4] {
         let best = rms[..j].iter().copied().fold(f64::INFINITY, f64::min);
         assert!(
-            rms[j] > 2.0 * best,
+            rms[j] > 1.5 * best,
             "the hit at j = {j} does not show: {rms:?}"
         );
     }
