@@ -1,5 +1,6 @@
 //! The rig's hot paths: one control cycle of the trial runner (target ≤ 50 µs of its own
-//! work) and one physics step of the emulated arm (must stay below its 2 ms of real time).
+//! work), one physics step of the emulated arm (must stay below its 2 ms of real time), and
+//! the tendon map from wrench to tensions.
 //!
 //! The cycle runs against in-memory emulated devices, so the figure also contains the
 //! devices' side of every exchange (decoding, answering): an upper bound of the runner's own
@@ -119,5 +120,26 @@ fn emulator_physics(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, cycle, emulator_physics);
+/// The tendon map `v → u` (every period on the rig, every right-hand side on the twin): within
+/// the limits (the old map's cost, `ū + P v`), realisable beyond them (the null space of `W`),
+/// and unrealisable (the bounded least squares).
+fn tension_map(c: &mut Criterion) {
+    let s = scenario();
+    let inputs = s.input_map();
+    let map = inputs.tension_map().expect("tendons");
+    let mut u = [0.0; 4];
+    let mut group = c.benchmark_group("tension_map");
+    for (name, v) in [
+        ("within_limits", [0.01, -0.02, -2.0]),
+        ("realisable_beyond_box", [-2.3, 1.8, -100.0]),
+        ("unrealisable", [-2.3, 1.8, 0.0]),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(map.tensions(black_box(&v), &mut u)))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, cycle, emulator_physics, tension_map);
 criterion_main!(benches);
