@@ -39,6 +39,11 @@ fn run(path: &Path, out: &Path) -> Summary {
 /// The same physical task for the ΔPCC arm, learned through `robot` (`rig-pcc` or
 /// `rig-delta-pcc`) in that robot's coordinates: from θ = 0.3 rad at φ = −0.7 to θ = 0.45 rad
 /// at φ = −1.2, shortening 5 → 8 mm.
+///
+/// `K_P = 5`, `K_V = 0.5`: the tendons now deliver the learned moments in full (issue 18). Until
+/// 27e8bad the clamp on the slack tendon delivered about half of them, and at twice these gains
+/// the PCC model's learning overshot once the moments arrived whole (RMS 0.47 → 0.19, not
+/// converging in 15 trials; at these gains both runs converge in 11).
 fn arm_task(name: &str, robot: &str, plant: &str) -> String {
     let (from, to) = if robot == "rig-pcc" {
         ([-0.7, 0.3, -5e-3], [-1.2, 0.45, -8e-3])
@@ -52,16 +57,32 @@ fn arm_task(name: &str, robot: &str, plant: &str) -> String {
     robot: "robots/{robot}.ron",
     plant: ({plant}),
     reference: MinimumJerk(from: {from:?}, to: {to:?}, duration: 3.0),
-    controller: (gain: InputInverse, kp: 10.0, kv: 1.0, acceleration_weight: 0.0, initial_guess: Zero, tension_limits: (0.1, 200.0)),
+    controller: (gain: InputInverse, kp: 5.0, kv: 0.5, acceleration_weight: 0.0, initial_guess: Zero, tension_limits: (0.1, 200.0)),
     stop: (tolerance: 0.01, max_iterations: 15),
 )"#
     )
 }
 
-/// The ΔPCC plant under its own model converges; under a PCC model of it the learning still
-/// lowers the error, but since the learned input is one the tendons can give (issue 18) it no
-/// longer converges on this task: RMS 0.47 → 0.19 in 15 trials, where the clamped map of
-/// 27e8bad reached 0.01 (docs/learning.md, "Inputs the tendons can give", open problem).
+/// The last trial's final configuration `q(t_f)` (model coordinates), from its trace.
+fn final_configuration(out: &Path, summary: &Summary) -> Vec<f64> {
+    let trace = out.join(format!(
+        "traces/ilc/iteration-{:02}.csv",
+        summary.iterations() - 1
+    ));
+    let text = std::fs::read_to_string(trace).expect("trace");
+    let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+    let last: Vec<&str> = text.lines().last().expect("rows").split(',').collect();
+    (0..3)
+        .map(|i| {
+            let column = header
+                .iter()
+                .position(|h| *h == format!("q{i}"))
+                .expect("q");
+            last[column].parse().expect("number")
+        })
+        .collect()
+}
+
 #[test]
 fn a_delta_pcc_plant_under_a_pcc_model_tracks_like_the_matched_twin() {
     let dir = scenario_dir("delta-under-pcc");
@@ -72,22 +93,28 @@ fn a_delta_pcc_plant_under_a_pcc_model_tracks_like_the_matched_twin() {
         &write(&dir, "mapped", &arm_task("mapped", "rig-pcc", plant)),
         &dir.join("out-mapped"),
     );
-    let rms = |s: &Summary| -> Vec<f64> { s.per_iteration().iter().map(|i| i.rms).collect() };
-    assert!(
-        matched.converged() && matched.runs[0].error.is_none(),
-        "{:?}",
-        rms(&matched)
-    );
-    assert!(matched.per_iteration().last().expect("trials").final_error < 0.01);
-    // Through the PCC model: the view works (no error, every trial in the model's
-    // coordinates) and the learning halves the error at least.
-    let through = rms(&mapped);
-    assert!(mapped.runs[0].error.is_none(), "{:?}", mapped.runs[0].error);
-    assert_eq!(through.len(), 15);
-    assert!(
-        *through.last().expect("trials") < 0.5 * through[0],
-        "{through:?}"
-    );
+    for s in [&matched, &mapped] {
+        let rms: Vec<f64> = s.per_iteration().iter().map(|i| i.rms).collect();
+        assert!(
+            s.converged() && s.runs[0].error.is_none(),
+            "{}: {rms:?}",
+            s.scenario
+        );
+        assert!(s.per_iteration().last().expect("trials").final_error < 0.01);
+    }
+    // Both end in the same physical pose: the PCC run's q(t_f) mapped to ΔPCC coordinates.
+    let [phi, theta, dl]: [f64; 3] = final_configuration(&dir.join("out-mapped"), &mapped)
+        .try_into()
+        .expect("three coordinates");
+    let through_pcc = [theta * phi.cos(), theta * phi.sin(), dl];
+    let direct = final_configuration(&dir.join("out-matched"), &matched);
+    let gap = through_pcc
+        .iter()
+        .zip(&direct)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(gap < 2.0 * 0.01, "{through_pcc:?} vs {direct:?}");
 }
 
 #[test]
