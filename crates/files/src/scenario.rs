@@ -469,7 +469,7 @@ pub enum GainSpec {
         /// Q: one weight per output component, or one for all (default 1).
         #[serde(default = "unit_weight")]
         q: GainValue,
-        /// R: one weight per controller input, or one for all (default 1e-4).
+        /// R: one weight per controller input, or one for all (default 1e-5).
         #[serde(default = "default_input_weight")]
         r: GainValue,
     },
@@ -506,8 +506,10 @@ fn unit_step() -> f64 {
 }
 
 /// `NormOptimal`'s default R weight (per controller input unit², against Q = 1 per output
-/// unit²): docs/learning.md, "Norm-optimal ILC", gives how it was chosen.
-pub const DEFAULT_INPUT_WEIGHT: f64 = 1e-4;
+/// unit²): docs/learning.md, "Norm-optimal ILC", gives how it was chosen. 1e-5 since the
+/// learned inputs are realisable (issue 18): at 1e-4 Regulation then stalled at ‖e(t_f)‖ 0.032;
+/// at 1e-5 every shipped case converges, 2PCC too.
+pub const DEFAULT_INPUT_WEIGHT: f64 = 1e-5;
 
 impl GainSpec {
     /// The gain's weights against the sizes of the output (`outputs`) and input (`controls`).

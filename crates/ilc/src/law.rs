@@ -196,7 +196,26 @@ impl TrialDomainGain {
             Some(_) => model.trial_cost_error(reference, trial),
             None => error.clone(),
         };
-        let step = self.step(chart.as_ref().unwrap_or(&lin), &cost_error)?;
+        let weighed = chart.as_ref().unwrap_or(&lin);
+        let mut step = self.step(weighed, &cost_error)?;
+        // The step made realisable here, so that its prediction (and the trust region judging
+        // trials by it) is the realisable step's, not the unconstrained one's.
+        let wanted: Vec<DVector<f64>> = (input.iter().zip(&step.input_change))
+            .map(|(u, du)| u + du)
+            .collect();
+        if let Some((projected, _)) =
+            model.realisable_update(trial, input, &wanted, Some(self.output_weights()), false)?
+        {
+            let change: Vec<DVector<f64>> =
+                (projected.iter().zip(input)).map(|(v, u)| v - u).collect();
+            let response = weighed.response(&change);
+            step = TrialStep {
+                predicted_error: (cost_error.iter().zip(&response))
+                    .map(|(e, dy)| e - dy)
+                    .collect(),
+                input_change: change,
+            };
+        }
         let q = self.output_weights();
         let before = q_norm_squared(q, &cost_error);
         let predicted_cost = q_norm_squared(q, &step.predicted_error);
