@@ -1,10 +1,11 @@
 //! The whole hardware path against the emulators, in real time: drivers, pseudo-terminals,
 //! the emulated motors and IMU backed by the twin, the trial runner and its safety stops.
 //! Each test takes real seconds (trials run at 100 Hz) and mostly waits on the clock, so this
-//! file has its own harness (libtest-mimic: libtest's command line) that runs all four side
-//! by side where the trial loops get real-time priority: libtest would run two at a time on
-//! two cores, 87 s instead of 52. Without the priority they run one at a time, as side by side
-//! they starve each other (docs/rig.md).
+//! file has its own harness (libtest-mimic: libtest's command line). It runs them one at a
+//! time (`RUST_TEST_THREADS` overrides): side by side, even at real-time priority, they
+//! starved the emulators on two cores now and then (25 overruns in one 301-sample trial in CI,
+//! against 15 allowed; one failure in four runs of two at a time), and a flaky test says
+//! nothing (docs/rig.md).
 
 use libtest_mimic::{Arguments, Trial};
 use softilc::{HardwareTarget, RunOptions, Summary};
@@ -44,7 +45,7 @@ fn main() -> std::process::ExitCode {
         args.test_threads = std::env::var("RUST_TEST_THREADS")
             .ok()
             .and_then(|n| n.parse().ok())
-            .or(Some(if real_time_granted() { 4 } else { 1 }));
+            .or(Some(1));
     }
     let trial = |name: &'static str, check: fn()| {
         Trial::test(name, move || {
@@ -83,13 +84,6 @@ fn main() -> std::process::ExitCode {
     })
     .collect();
     libtest_mimic::run(&args, trials).exit_code()
-}
-
-/// Whether a thread of this process may run at the trial loop's real-time priority.
-fn real_time_granted() -> bool {
-    std::thread::spawn(|| rig::realtime_thread(rig::TRIAL_PRIORITY).is_ok())
-        .join()
-        .unwrap_or(false)
 }
 
 fn repo() -> PathBuf {
