@@ -11,6 +11,7 @@ use crate::inverse::{damped_pinv, pinv};
 use crate::metrics::tracking_error;
 use crate::model::{LearningModel, Local};
 use crate::plant::TrialData;
+use crate::realisable::Projection;
 use crate::reference::Reference;
 use crate::trial_domain::{TrialLinearisation, TrialStep, q_norm_squared};
 use dynamics::Data;
@@ -198,14 +199,16 @@ impl TrialDomainGain {
         };
         let weighed = chart.as_ref().unwrap_or(&lin);
         let mut step = self.step(weighed, &cost_error)?;
+        let mut projection = None;
         // The step made realisable here, so that its prediction (and the trust region judging
         // trials by it) is the realisable step's, not the unconstrained one's.
         let wanted: Vec<DVector<f64>> = (input.iter().zip(&step.input_change))
             .map(|(u, du)| u + du)
             .collect();
-        if let Some((projected, _)) =
+        if let Some((projected, cost)) =
             model.realisable_update(trial, input, &wanted, Some(self.output_weights()), false)?
         {
+            projection = Some(cost);
             let change: Vec<DVector<f64>> =
                 (projected.iter().zip(input)).map(|(v, u)| v - u).collect();
             let response = weighed.response(&change);
@@ -241,6 +244,7 @@ impl TrialDomainGain {
             plant_contraction: None,
             predicted_error: Some(predicted_error),
             predicted_cost: Some(predicted_cost),
+            projection,
         })
     }
 }
@@ -324,6 +328,9 @@ pub struct Update {
     /// The trial-domain laws' predicted `‖ε_{j+1}‖²_Q`, `ε` the error in the chart they weigh
     /// ([`LearningModel::trial_cost_error`]).
     pub predicted_cost: Option<f64>,
+    /// Where the law itself made `input` realisable (the trial-domain laws on tendons, so that
+    /// their prediction is the realisable step's), what that cost; `None` otherwise.
+    pub projection: Option<Projection>,
 }
 
 impl LearningLaw {
@@ -421,6 +428,7 @@ impl LearningLaw {
             plant_contraction,
             predicted_error: None,
             predicted_cost: None,
+            projection: None,
         })
     }
 }

@@ -228,16 +228,16 @@ impl Learner {
                     source,
                 })?)
             };
-            let next = match &update {
-                Some(u) => Some(
-                    self.next_input(&u.input, &input, &trial)
-                        .map_err(|source| LearnError::Law {
+            let next =
+                match &update {
+                    Some(u) => Some(self.next_input(u, &input, &trial).map_err(|source| {
+                        LearnError::Law {
                             iteration: j,
                             source,
-                        })?,
-                ),
-                None => None,
-            };
+                        }
+                    })?),
+                    None => None,
+                };
             let report = IterationReport {
                 iteration: j,
                 metrics,
@@ -284,16 +284,18 @@ impl Learner {
     }
 
     /// The input of the next trial from the update: Q-filtered, then made realisable on a
-    /// tendon robot ([`LearningModel::realisable_update`]), with what that cost.
+    /// tendon robot ([`LearningModel::realisable_update`]), with what that cost: the law's own
+    /// projection where it made one (the trial-domain laws; projecting their already
+    /// realisable step again finds next to nothing to cut).
     fn next_input(
         &self,
-        update: &[DVector<f64>],
+        update: &Update,
         input: &[DVector<f64>],
         trial: &TrialData,
     ) -> Result<(Vec<DVector<f64>>, Option<Projection>), LawError> {
         let filtered = match &self.q_filter {
-            Some(q) => q.apply(update),
-            None => update.to_vec(),
+            Some(q) => q.apply(&update.input),
+            None => update.input.clone(),
         };
         // The trial-domain laws learn the axial force with the rest (NormOptimal within the
         // limits already); the pointwise ones barely learn a static δL (docs/learning.md).
@@ -304,7 +306,7 @@ impl Learner {
                 .model
                 .realisable_update(trial, input, &filtered, weights, follow_moments)?
             {
-                Some((projected, cost)) => (projected, Some(cost)),
+                Some((projected, cost)) => (projected, update.projection.clone().or(Some(cost))),
                 None => (filtered, None),
             },
         )
