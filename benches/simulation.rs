@@ -81,6 +81,7 @@ fn simulation_benches(c: &mut Criterion) {
         saturated_samples: 0,
         shortfall: ilc::Shortfall::default(),
         true_input_gain: None,
+        applied: None,
     };
     let norm_optimal = poly
         .controllers()

@@ -9,15 +9,29 @@ use dynamics::{
 use kinematics::{Parametrization, Segment};
 use nalgebra::Vector3;
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    /// Allocations by this thread (the test harness's own threads allocate when they like:
+    /// under load a process-wide count saw 4 of theirs in the loop).
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    // `try_with`: allocations while the thread's locals are torn down are not counted.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_one();
         unsafe { System.alloc(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count_one();
+        unsafe { System.realloc(ptr, layout, new_size) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
@@ -65,7 +79,7 @@ fn forward_dynamics_loop_does_not_allocate() {
         force: Vector3::new(0.1, 0.0, 0.0),
         moment: Vector3::zeros(),
     };
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = ALLOCATIONS.with(Cell::get);
     let mut checksum = 0.0;
     for step in 0..100 {
         q[1] += 1e-3 * step as f64;
@@ -74,7 +88,7 @@ fn forward_dynamics_loop_does_not_allocate() {
         checksum +=
             forward_dynamics(&model, &mut data, &q, &qdot, &u, Some(&hit)).expect("regular")[0];
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = ALLOCATIONS.with(Cell::get);
     assert!(checksum.is_finite());
     assert_eq!(
         after - before,

@@ -72,6 +72,7 @@ fn timing_summary(trial: usize, t: &TrialTiming) -> TimingSummary {
         jitter_max: t.jitter_max,
         overruns: t.overruns,
         work_mean: t.work_mean,
+        input_delay_mean: t.input_delay_mean,
     }
 }
 

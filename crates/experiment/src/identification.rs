@@ -246,7 +246,8 @@ pub fn read_trials(dir: &Path, dof: usize, inputs: usize) -> Result<Vec<Trial>> 
 }
 
 /// The input's hold between samples, from `excitation.json`'s `input_hold` (`linear`, the
-/// twin's, when the file or the field is absent; `zero-order` from the rig).
+/// twin's, when the file or the field is absent; `zero-order` from the rig) and, for a held
+/// input, `input_delay` (s from the encoders' read to the command, 0 when absent).
 fn input_hold(dir: &Path) -> Result<identify::Hold> {
     let path = dir.join("excitation.json");
     if !path.is_file() {
@@ -258,7 +259,28 @@ fn input_hold(dir: &Path) -> Result<identify::Hold> {
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     match value.get("input_hold").and_then(|v| v.as_str()) {
         None | Some("linear") => Ok(identify::Hold::Linear),
-        Some("zero-order") => Ok(identify::Hold::ZeroOrder),
+        Some("zero-order") => {
+            let delay = match value.get("input_delay") {
+                None => 0.0,
+                Some(d) => d
+                    .as_f64()
+                    .filter(|d| d.is_finite() && *d >= 0.0)
+                    .ok_or_else(|| {
+                        anyhow!(
+                            "{}: input_delay `{d}` is not a number of seconds >= 0",
+                            path.display()
+                        )
+                    })?,
+            };
+            let period = value.get("sample_period").and_then(|p| p.as_f64());
+            if let Some(period) = period.filter(|p| delay >= *p) {
+                bail!(
+                    "{}: input_delay {delay} s is not below the sample period {period} s",
+                    path.display()
+                );
+            }
+            Ok(identify::Hold::ZeroOrder { delay })
+        }
         Some(other) => bail!(
             "{}: input_hold `{other}` is neither `linear` nor `zero-order`",
             path.display()
@@ -479,16 +501,38 @@ pub fn validate(model: &dynamics::Model, trial: &Trial) -> Result<Validation> {
     } else {
         bail!("{}: one sample cannot be simulated", trial.name);
     };
+    // A held input is replayed as held: on a grid HELD_REPLAY times finer, each period's
+    // tensions from its delay on (the twin ramps linearly between its samples, so an edge
+    // spreads over dt / HELD_REPLAY).
+    let (fine, inputs) = match trial.hold {
+        identify::Hold::Linear => (1, trial.u.clone()),
+        identify::Hold::ZeroOrder { delay } => {
+            let steps = HELD_REPLAY;
+            let inputs = (0..(trial.u.len() - 1) * steps + 1)
+                .map(|i| {
+                    let (k, offset) = (i / steps, (i % steps) as f64 * dt / steps as f64);
+                    let held = if offset < delay {
+                        k.saturating_sub(1)
+                    } else {
+                        k
+                    };
+                    trial.u[held.min(trial.u.len() - 1)].clone()
+                })
+                .collect::<Vec<_>>();
+            (steps, inputs)
+        }
+    };
     let twin = tension_driven(
         model,
-        dt,
+        dt / fine as f64,
         Integrator::default(),
-        SimSettings::default().max_steps,
+        SimSettings::default().max_steps * fine,
         trial.q[0].iter().copied().collect(),
     );
-    let record = twin
-        .run_trial(0, &trial.u, None)
+    let mut record = twin
+        .run_trial(0, &inputs, None)
         .map_err(|e| anyhow!("simulating {} with the fitted model: {e}", trial.name))?;
+    record.q = record.q.into_iter().step_by(fine).collect();
     let n = model.dof();
     let mut fit_percent = Vec::with_capacity(n);
     let mut nrmse = Vec::with_capacity(n);
@@ -507,6 +551,9 @@ pub fn validate(model: &dynamics::Model, trial: &Trial) -> Result<Validation> {
         measured: (trial.time.clone(), trial.q.clone()),
     })
 }
+
+/// Sub-samples per period on which [`validate`] replays a held input.
+const HELD_REPLAY: usize = 10;
 
 /// `softilc identify`'s request.
 #[derive(Debug, Clone)]
@@ -608,9 +655,18 @@ pub fn identify_robot(request: &IdentifyRequest) -> Result<Identified> {
     let fitted = fitted_spec
         .build()
         .map_err(|e| anyhow!("the fitted robot does not build ({e}); nothing written"))?;
+    // Held inputs are replayed with the delay the fit found (the devices' latency is the
+    // same on the held-out trials).
+    let fitted_delay = (fit.names.iter().zip(&fit.values))
+        .find(|(name, _)| name.as_str() == identify::INPUT_DELAY)
+        .map(|(_, v)| *v);
     let mut validation = Vec::new();
     for dir in &request.validate {
-        for trial in read_trials(dir, dof, inputs)? {
+        for mut trial in read_trials(dir, dof, inputs)? {
+            if let (Some(d), identify::Hold::ZeroOrder { delay }) = (fitted_delay, &mut trial.hold)
+            {
+                *delay = d;
+            }
             let with_fit = validate(&fitted.model, &trial)?;
             let with_start = validate(&robot.model, &trial)?;
             validation.push((with_fit, with_start));
@@ -825,21 +881,29 @@ pub fn excite_on_hardware(
                 out.display()
             )
         })?;
-        let applied: Vec<DVector<f64>> = data
-            .input
-            .iter()
-            .map(|v| {
-                let mut u = vec![0.0; m];
-                map.tensions(v.as_slice(), &mut u);
-                DVector::from_vec(u)
-            })
-            .collect();
+        // The tensions the motors were sent (their current unit is 0.48 N of tension on the
+        // rig's spools), else the ones asked for.
+        let applied: Vec<DVector<f64>> = data.applied.clone().unwrap_or_else(|| {
+            (data.input.iter())
+                .map(|v| {
+                    let mut u = vec![0.0; m];
+                    map.tensions(v.as_slice(), &mut u);
+                    DVector::from_vec(u)
+                })
+                .collect()
+        });
         let path = out.join(format!("trial-{k:02}-{}.csv", trial.name));
         write_trial(&path, &data.time, &data.q, &data.qdot, &applied)?;
         written.push(path);
     }
     let rig = session.snapshot();
     session.release_rig();
+    // How late each period's tensions start after its configuration was read, over the
+    // excitation's samples (the fit's input delay).
+    let (delay, samples) = (rig.trials.iter()).fold((0.0, 0usize), |(d, n), t| {
+        (d + t.input_delay_mean * t.samples as f64, n + t.samples)
+    });
+    let input_delay = delay / samples.max(1) as f64;
     write_manifest(
         out,
         &robot,
@@ -853,6 +917,7 @@ pub fn excite_on_hardware(
                 crate::HardwareTarget::Emulated { .. } => "emulated",
                 crate::HardwareTarget::Rig { .. } => "rig",
             },
+            "input_delay": input_delay,
             "rig": rig,
         }),
     )?;

@@ -625,6 +625,7 @@ impl Scenario {
                 _ => StopMeasure::Rms,
             },
             max_iterations: s.max_iterations,
+            min_iterations: s.min_iterations,
         }
     }
 

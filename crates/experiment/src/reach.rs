@@ -1,8 +1,8 @@
 //! When the tension limits, not the learning, decide a component: the out-of-reach line.
 
 use crate::plan::Scenario;
-use ilc::{Reference, initial_guess_from};
-use nalgebra::{DVector, Vector3};
+use ilc::{Reference, model_based_inputs};
+use nalgebra::DVector;
 
 /// A fraction that counts: more than 5 % of the samples beyond the tendons, a component's error
 /// above 5 % of its scale. Far above rounding and the linearisation's error, well below what a
@@ -32,8 +32,8 @@ pub struct BeyondSample {
     pub time: f64,
     /// `v_d` (N·m, N·m, N).
     pub needed: [f64; 3],
-    /// The nearest wrench tensions within the limits deliver, its moments kept where the
-    /// limits allow.
+    /// What the nearest tensions within the limits give the arm through `A(q_d)`, in `v_d`'s
+    /// coordinates (nearest in the output acceleration it causes).
     pub delivered: [f64; 3],
 }
 
@@ -58,9 +58,9 @@ pub fn reference_reach(
         samples: reference.len(),
         ..ReferenceReach::default()
     };
-    let (Some(map), Ok(needed), Ok([desired, rates, _])) = (
+    let (Some(map), Ok(guess), Ok([desired, rates, _])) = (
         model.tension_map(),
-        initial_guess_from(ilc::InitialGuess::ModelBased, model, reference, start),
+        model_based_inputs(model, reference, start),
         model.desired_configurations_from(reference, start),
     ) else {
         return reach;
@@ -74,11 +74,11 @@ pub fn reference_reach(
         .try_inverse()
         .unwrap_or_else(|| nalgebra::DMatrix::identity(3, 3));
     let mut furthest = 0.0;
-    for (k, v) in needed.iter().enumerate() {
-        // What the tendons could give of it: its moments where they can, then the axial
-        // force nearest (tendons only pull, so bending takes its compression along).
-        let delivered = map.nearest_keeping_moments(v.as_slice());
-        let cut = v - DVector::from_column_slice(delivered.as_slice());
+    for (k, sample) in guess.iter().enumerate() {
+        // What the tendons could give of it through A(q_d): the force nearest in the output
+        // acceleration it causes (tendons only pull, so bending takes its compression along).
+        let (v, delivered) = (&sample.needed, &sample.delivered);
+        let cut = v - delivered;
         if !sim::InputMap::falls_short(&cut, v.as_slice()) {
             continue;
         }
@@ -89,7 +89,7 @@ pub fn reference_reach(
             reach.worst = Some(BeyondSample {
                 time: reference.time[k],
                 needed: [v[0], v[1], v[2]],
-                delivered: array(&delivered),
+                delivered: [delivered[0], delivered[1], delivered[2]],
             });
         }
         let time = reference.time[k];
@@ -108,10 +108,6 @@ pub fn reference_reach(
         }
     }
     reach
-}
-
-fn array(v: &Vector3<f64>) -> [f64; 3] {
-    [v[0], v[1], v[2]]
 }
 
 /// What the last trial of a run left per output component (output units), and which of the two
@@ -185,15 +181,18 @@ pub fn out_of_reach(
     if components.is_empty() {
         return None;
     }
-    let limits = scenario
-        .input_map()
-        .tension_map()
+    let map = scenario.input_map();
+    let map = map.tension_map();
+    let limits = map
         .map(|m| m.limits())
         .unwrap_or(actuation::TensionLimits { min: 0.0, max: 0.0 });
-    let moments_kept = (worst.needed[0] - worst.delivered[0]).abs()
-        + (worst.needed[1] - worst.delivered[1]).abs()
-        <= 1e-6 * (1.0 + worst.needed[0].abs() + worst.needed[1].abs());
-    let why = if moments_kept && worst.needed[2] > worst.delivered[2] {
+    // Its moments alone need more compression than it asks (the least compression of those
+    // moments is below its fz), by more than rounding.
+    let compressed = map.is_some_and(|m| {
+        let least = m.least_compression([worst.needed[0], worst.needed[1]]);
+        worst.needed[2] > least + 1e-6 * (1.0 + least.abs())
+    });
+    let why = if compressed {
         " (tendons only pull: its bending moments alone compress the arm that much)"
     } else {
         ""

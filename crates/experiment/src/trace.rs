@@ -88,6 +88,7 @@ pub(crate) fn summary_of(report: &IterationReport, plant_is_model: bool) -> Iter
         max_error,
         final_error,
         lambda_norm,
+        met: report.met,
         rms_component: rms_component.clone(),
         final_error_component: final_error_component.clone(),
         sigma: report.contraction,

@@ -39,6 +39,7 @@ impl Plant for TwinPlant {
             .flatten();
         Ok(TrialData {
             true_input_gain: gains,
+            applied: None,
             saturated_samples: r.saturated.iter().filter(|&&s| s).count(),
             shortfall: ilc::Shortfall::of(&r.shortfall),
             time: r.time,

@@ -91,6 +91,11 @@ pub struct StudyController {
     pub converged: bool,
     /// Trials run.
     pub iterations: usize,
+    /// Trials up to and including the first that met the tolerance (`None`: none did). A
+    /// study runs a few trials more than that (`stop.min_iterations`), so that σ̄ is seen on
+    /// every model.
+    #[serde(default)]
+    pub to_tolerance: Option<usize>,
     /// RMS error per trial.
     pub rms: Vec<f64>,
     /// Largest σ̄ on the learning model over the trials, where reported.

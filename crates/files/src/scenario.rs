@@ -888,6 +888,10 @@ pub struct StopSpec {
     /// Trials at most (default 10).
     #[serde(default = "default_max_iterations")]
     pub max_iterations: usize,
+    /// Trials at least, met tolerance or not (default 1; never more than `max_iterations`): a
+    /// scenario that plans disturbances for later trials runs through them.
+    #[serde(default = "default_min_iterations")]
+    pub min_iterations: usize,
 }
 
 impl Default for StopSpec {
@@ -896,6 +900,7 @@ impl Default for StopSpec {
             tolerance: default_tolerance(),
             measure: None,
             max_iterations: default_max_iterations(),
+            min_iterations: default_min_iterations(),
         }
     }
 }
@@ -932,6 +937,9 @@ fn default_tolerance() -> GainValue {
 }
 fn default_max_iterations() -> usize {
     10
+}
+fn default_min_iterations() -> usize {
+    1
 }
 
 /// Stop measure keyword.

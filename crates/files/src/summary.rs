@@ -145,6 +145,10 @@ pub struct IterationSummary {
     pub final_error: f64,
     /// λ-norm.
     pub lambda_norm: f64,
+    /// Whether the trial met the stop rule's tolerance (false in files written before it was
+    /// recorded).
+    #[serde(default)]
+    pub met: bool,
     /// RMS error per output component, each in its unit ([`Summary::outputs`]).
     #[serde(default)]
     pub rms_component: Vec<f64>,
@@ -318,6 +322,10 @@ pub struct TimingSummary {
     pub overruns: usize,
     /// Mean work per cycle, wire included (s).
     pub work_mean: f64,
+    /// Mean time from the encoders' read to the command written (s; 0 in files written
+    /// before it was recorded).
+    #[serde(default)]
+    pub input_delay_mean: f64,
 }
 
 /// How the emulator kept real time.

@@ -191,6 +191,7 @@ pub const SWEEP_FIELDS: &[(&str, &str)] = &[
     ("controller.q_filter_hz", "a number > 0 (Hz), or \"off\""),
     ("controller.pretension", "a number >= 0 (N)"),
     ("stop.max_iterations", "a whole number >= 1"),
+    ("stop.min_iterations", "a whole number >= 0"),
     (
         "stop.tolerance",
         "a number > 0, or a list of numbers > 0 (one per output component)",
@@ -303,6 +304,7 @@ pub fn apply_override(
             spec.controller.pretension = Some(number(field, value, non_negative)?)
         }
         "stop.max_iterations" => spec.stop.max_iterations = whole(field, value, 1.0)? as usize,
+        "stop.min_iterations" => spec.stop.min_iterations = whole(field, value, 0.0)? as usize,
         "stop.tolerance" => spec.stop.tolerance = gain(field, value, positive)?,
         "plant.measurement_noise" => {
             spec.plant.measurement_noise = gain(field, value, non_negative)?

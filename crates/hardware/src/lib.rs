@@ -114,6 +114,13 @@ pub trait TendonMotorBus {
     fn read_states(&mut self, out: &mut [MotorState]) -> Result<(), DeviceError>;
     /// Fails, naming the motor and the error bits, if any motor reports a hardware error.
     fn check_hardware(&mut self) -> Result<(), DeviceError>;
+    /// The current (A) motor `k` (in [`TendonMotorBus::ids`]' order) is sent when `amps` is
+    /// commanded: after the bus's own limits and the register's resolution. What a record of
+    /// the applied tensions should hold (identification fits to it).
+    fn sent_current(&self, k: usize, amps: f64) -> f64 {
+        let _ = k;
+        amps
+    }
 }
 
 /// A sensor that reports its orientation.
@@ -137,6 +144,9 @@ impl<B: TendonMotorBus + ?Sized> TendonMotorBus for Box<B> {
     }
     fn check_hardware(&mut self) -> Result<(), DeviceError> {
         (**self).check_hardware()
+    }
+    fn sent_current(&self, k: usize, amps: f64) -> f64 {
+        (**self).sent_current(k, amps)
     }
 }
 

@@ -117,6 +117,14 @@ impl<B: TendonMotorBus> TendonMotorBus for CurrentLimiter<B> {
         inner.command_currents(scratch)
     }
 
+    fn sent_current(&self, k: usize, amps: f64) -> f64 {
+        let limited = self
+            .ranges
+            .get(k)
+            .map_or(amps, |&(min, max)| amps.clamp(min, max));
+        self.inner.sent_current(k, limited)
+    }
+
     fn read_states(&mut self, out: &mut [MotorState]) -> Result<(), DeviceError> {
         self.inner.read_states(out)
     }
@@ -172,6 +180,14 @@ mod tests {
             }
             for sent in &limited.inner().sent {
                 prop_assert!(sent.iter().all(|&a| lo <= a && a <= hi), "{sent:?} outside [{lo}, {hi}]");
+            }
+            // A record of what was sent says what reached the bus.
+            for ask in asks.iter().filter(|a| a.iter().all(|x| x.is_finite())) {
+                limited.command_currents(ask).expect("finite");
+                let last = limited.inner().sent.last().expect("sent").clone();
+                for (k, &a) in ask.iter().enumerate() {
+                    prop_assert_eq!(limited.sent_current(k, a), last[k]);
+                }
             }
         }
     }

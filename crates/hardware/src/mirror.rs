@@ -72,6 +72,11 @@ impl<B: TendonMotorBus> TendonMotorBus for Mirrored<B> {
         inner.command_currents(scratch)
     }
 
+    fn sent_current(&self, k: usize, amps: f64) -> f64 {
+        let sign = self.signs.get(k).copied().unwrap_or(1.0);
+        sign * self.inner.sent_current(k, amps * sign)
+    }
+
     fn read_states(&mut self, out: &mut [MotorState]) -> Result<(), DeviceError> {
         self.inner.read_states(out)?;
         for (state, s) in out.iter_mut().zip(&self.signs) {
@@ -116,6 +121,10 @@ mod tests {
         fn check_hardware(&mut self) -> Result<(), DeviceError> {
             Ok(())
         }
+        /// Whole amperes, rounded down: a resolution that is not symmetric about zero.
+        fn sent_current(&self, _k: usize, amps: f64) -> f64 {
+            amps.floor()
+        }
     }
 
     #[test]
@@ -133,6 +142,11 @@ mod tests {
         let mut bus = Mirrored::new(inner, vec![1.0, -1.0, 1.0]).expect("signs");
         bus.command_currents(&[0.1, 0.2, 0.3]).expect("command");
         assert_eq!(bus.inner().sent, [vec![0.1, -0.2, 0.3]]);
+        // What was sent, in the caller's signs: the mirrored motor's −0.2 A became −1 A.
+        let sent: Vec<f64> = (0..3)
+            .map(|k| bus.sent_current(k, [0.1, 0.2, 0.3][k]))
+            .collect();
+        assert_eq!(sent, [0.0, 1.0, 0.0]);
         let mut out = [MotorState::default(); 3];
         bus.read_states(&mut out).expect("read");
         assert_eq!(out[0], state);

@@ -23,13 +23,33 @@ pub struct Trial {
 }
 
 /// How a recorded input went between samples.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub enum Hold {
     /// Linearly to the next sample's (the twin's trials).
     #[default]
     Linear,
-    /// Held until the next sample (a rig: each period's currents stay until the next).
-    ZeroOrder,
+    /// Held until the next sample's (a rig: each period's currents stay until the next),
+    /// starting `delay` (s, `0 ≤ delay < dt`) after the sample's configuration was read: the
+    /// time a rig's period spends between reading the encoders and writing the command.
+    ZeroOrder {
+        /// Seconds from the configuration's sample to the input taking effect.
+        delay: f64,
+    },
+}
+
+impl Hold {
+    /// The input in effect at sample `k` of a trial whose inputs are `u` (sample `k`'s own
+    /// one, or for a delayed hold, the one before it until `delay` has passed): the weights of
+    /// `(u_k, u_{k−1})` averaged over the interval `[t_k, t_k+1]`.
+    fn interval_weights(self, dt: f64) -> (f64, f64) {
+        match self {
+            Hold::Linear => (1.0, 0.0),
+            Hold::ZeroOrder { delay } => {
+                let late = (delay / dt).clamp(0.0, 1.0);
+                (1.0 - late, late)
+            }
+        }
+    }
 }
 
 /// The samples the regression uses: `q`, `q̇`, `q̈` from smoothing, `u` as applied; trial
@@ -247,6 +267,14 @@ impl Default for Form {
 }
 
 /// Where each trial's samples end.
+/// The trial (index into `s.trials`) sample `k` belongs to.
+fn trial_of(s: &Samples, k: usize) -> usize {
+    s.trials
+        .iter()
+        .rposition(|&(start, _, _)| start <= k)
+        .unwrap_or(0)
+}
+
 fn trial_ends(s: &Samples) -> Vec<usize> {
     (s.trials.iter().skip(1).map(|t| t.0))
         .chain(std::iter::once(s.q.len()))
@@ -282,15 +310,21 @@ pub fn residuals(model: &Model, s: &Samples, form: Form) -> Result<DVector<f64>,
         Form::Pointwise => {
             let mut out = DVector::zeros(s.q.len() * n);
             for k in 0..s.q.len() {
-                let (q, qd, qdd, u) = (
-                    s.q[k].as_slice(),
-                    s.qdot[k].as_slice(),
-                    &s.qddot[k],
-                    &s.u[k],
-                );
+                let (q, qd, qdd) = (s.q[k].as_slice(), s.qdot[k].as_slice(), &s.qddot[k]);
+                // A delayed hold still applies part of the previous sample's input at t_k.
+                let (start, dt, hold) = s.trials[trial_of(s, k)];
+                let late = match hold {
+                    Hold::ZeroOrder { delay } if k > start => (delay / dt).clamp(0.0, 1.0),
+                    _ => 0.0,
+                };
+                let u = if late > 0.0 {
+                    &s.u[k] * (1.0 - late) + &s.u[k - 1] * late
+                } else {
+                    s.u[k].clone()
+                };
                 let mut r = mass_matrix(model, &mut data, q) * qdd;
                 r += bias(model, &mut data, q, qd);
-                r -= actuation_matrix(model, &mut data, q) * u;
+                r -= actuation_matrix(model, &mut data, q) * &u;
                 out.rows_mut(k * n, n).copy_from(&r);
             }
             out
@@ -319,13 +353,18 @@ pub fn residuals(model: &Model, s: &Samples, form: Form) -> Result<DVector<f64>,
             let mut rows: Vec<DVector<f64>> = Vec::new();
             for (&(start, dt, hold), end) in s.trials.iter().zip(trial_ends(s)) {
                 // Cumulative trapezoid of f − A u over the trial; a held input is the one of
-                // the interval's start: ∫ A(q) u_k dt ≈ (A_k + A_k+1)/2 u_k dt.
+                // the interval's start: ∫ A(q) u_k dt ≈ (A_k + A_k+1)/2 u_k dt, the previous
+                // one for the first `delay` of it.
                 let mut integral = vec![DVector::zeros(n); end - start];
+                let (own, before) = hold.interval_weights(dt);
                 for k in 1..end - start {
                     let (a, b) = (start + k - 1, start + k);
                     let input = match hold {
                         Hold::Linear => &actuation[a] * &s.u[a] + &actuation[b] * &s.u[b],
-                        Hold::ZeroOrder => (&actuation[a] + &actuation[b]) * &s.u[a],
+                        Hold::ZeroOrder { .. } => {
+                            let previous = &s.u[a.saturating_sub(1).max(start)];
+                            (&actuation[a] + &actuation[b]) * (&s.u[a] * own + previous * before)
+                        }
                     };
                     integral[k] = &integral[k - 1] + (&f[a] + &f[b] - input) * (dt / 2.0);
                 }
@@ -362,15 +401,25 @@ pub struct FitOptions {
     /// alongside: on the rig, `δL` is measured from a calibration that itself rests on the
     /// model, so its offset `c` is unknown and `κ_δL c` a constant force on its row.
     pub constant_forces: Vec<(usize, String)>,
+    /// Fit the held input's delay ([`Hold::ZeroOrder`]'s `delay`, s) alongside, as
+    /// [`INPUT_DELAY`], where the data's input is held (a rig's): the time from a period's
+    /// sample to its command taking effect, which the host measures only in part (the
+    /// devices' own latency is not in its clock) and which otherwise reads as damping
+    /// (`κ τ` on each row: 2 ms is +14 N·s/m on the rig's δL).
+    pub fit_input_delay: bool,
 }
 
+/// The name [`FitOptions::fit_input_delay`] reports the delay under (s).
+pub const INPUT_DELAY: &str = "input_delay";
+
 impl Default for FitOptions {
-    /// Integrated equations; parameters known to ±10 %.
+    /// Integrated equations; parameters known to ±10 %; a held input's delay fitted.
     fn default() -> Self {
         Self {
             form: Form::default(),
             max_relative_error: 0.1,
             constant_forces: Vec::new(),
+            fit_input_delay: true,
         }
     }
 }
@@ -480,7 +529,7 @@ pub fn equation_error(
         }
         wide
     };
-    let all: Vec<Free> = free
+    let mut all: Vec<Free> = free
         .iter()
         .cloned()
         .chain(forces.iter().map(|(_, name)| Free {
@@ -488,6 +537,39 @@ pub fn equation_error(
             start: 0.0,
         }))
         .collect();
+    // A held input's delay: the equations are linear in it (each interval's integral blends
+    // u_k and u_k−1 by it), so its column is a difference of two delays at θ₀ (exact unless
+    // the tendon radius, which scales A, is free too: then to first order).
+    let held = |hold: &Hold| matches!(hold, Hold::ZeroOrder { .. });
+    let (y, b) = if options.fit_input_delay && samples.trials.iter().any(|t| held(&t.2)) {
+        let start = samples
+            .trials
+            .iter()
+            .find_map(|t| match t.2 {
+                Hold::ZeroOrder { delay } => Some(delay),
+                Hold::Linear => None,
+            })
+            .unwrap_or(0.0);
+        let step = 1e-3;
+        let mut later = samples.clone();
+        for (_, _, hold) in &mut later.trials {
+            if let Hold::ZeroOrder { delay } = hold {
+                *delay += step;
+            }
+        }
+        let column = (residuals(&model0, &later, form)? - r0) / step;
+        let mut wide = DMatrix::zeros(rows, y.ncols() + 1);
+        wide.columns_mut(0, y.ncols()).copy_from(&y);
+        wide.set_column(y.ncols(), &column);
+        all.push(Free {
+            name: INPUT_DELAY.to_string(),
+            start,
+        });
+        // r(θ, τ) = Y θ + c + (τ − τ₀) column.
+        (wide, b + column * start)
+    } else {
+        (y, b)
+    };
     let free = &all[..];
     let p_all = free.len();
     // Weights: one per coordinate, from an unweighted pass's residuals (N·m and N rows meet).
@@ -792,6 +874,78 @@ mod tests {
         assert!(
             err.is_err(),
             "a parameter the equations do not contain cannot be fitted"
+        );
+    }
+
+    /// A held input that takes effect `τ` after its sample reads as damping unless fitted:
+    /// data made exact for `κ, d, κ_δL, d_δL` and a delay of 3 ms (the pointwise equations,
+    /// `u` solved so that each sample's blend of `u_k` and `u_k−1` gives the model's force),
+    /// recorded as undelayed, give back all five from starts 20 % off; with the delay left out
+    /// the damping comes out wrong.
+    #[test]
+    fn a_held_inputs_delay_is_fitted_and_otherwise_reads_as_damping() {
+        let truth = [7.0, 7.5, 7000.0, 150.0];
+        let build = with(|e, t| {
+            (e.kappa, e.d, e.kappa_dl, e.d_dl) = (t[0], t[1], t[2], t[3]);
+        });
+        let model = build(&truth).expect("model");
+        let (dt, delay) = (0.01, 3e-3);
+        let late = delay / dt;
+        let mut s = samples();
+        let mut data = Data::<f64>::new(&model);
+        let mut previous: Option<DVector<f64>> = None;
+        for k in 0..s.q.len() {
+            let (q, qd) = (s.q[k].as_slice(), s.qdot[k].as_slice());
+            let force =
+                mass_matrix(&model, &mut data, q) * &s.qddot[k] + bias(&model, &mut data, q, qd);
+            let a = actuation_matrix(&model, &mut data, q).clone();
+            let effective = a.pseudo_inverse(1e-12).expect("A⁺") * force;
+            // (1 − λ) u_k + λ u_k−1 = effective (λ < ½: the recursion is stable).
+            let u = match &previous {
+                None => effective,
+                Some(p) => (effective - p * late) / (1.0 - late),
+            };
+            s.u[k] = u.clone();
+            previous = Some(u);
+        }
+        s.trials = vec![(0, dt, Hold::ZeroOrder { delay: 0.0 })];
+        let starts = free(&[
+            ("kappa", 0.8 * truth[0]),
+            ("d", 1.2 * truth[1]),
+            ("kappa_dl", 0.8 * truth[2]),
+            ("d_dl", 1.2 * truth[3]),
+        ]);
+        let options = FitOptions {
+            form: Form::Pointwise,
+            max_relative_error: 1.0,
+            ..FitOptions::default()
+        };
+        let fit = equation_error(&s, &starts, &build, &options).expect("a fit");
+        assert_eq!(fit.names.last().map(String::as_str), Some(INPUT_DELAY));
+        for (i, t) in truth.iter().enumerate() {
+            assert!(
+                (fit.values[i] / t - 1.0).abs() < 1e-6,
+                "{}: {}",
+                fit.names[i],
+                fit.values[i]
+            );
+        }
+        assert!(
+            (fit.values[4] - delay).abs() < 1e-9,
+            "delay {}",
+            fit.values[4]
+        );
+        // Left out, the delay is taken as recorded (0): the damping absorbs it.
+        let fixed = FitOptions {
+            fit_input_delay: false,
+            ..options
+        };
+        let wrong = equation_error(&s, &starts, &build, &fixed).expect("a fit");
+        let d_dl = wrong.values[3] / truth[3] - 1.0;
+        assert!(
+            d_dl.abs() > 0.05,
+            "d_δL {:+.3} % without the delay",
+            100.0 * d_dl
         );
     }
 }

@@ -28,7 +28,8 @@ pub mod smooth;
 
 pub use excitation::{ExcitationSettings, ExcitationTrial, design};
 pub use fit::{
-    Fit, FitError, FitOptions, Form, Free, Hold, Samples, Trial, differentiate, equation_error,
+    Fit, FitError, FitOptions, Form, Free, Hold, INPUT_DELAY, Samples, Trial, differentiate,
+    equation_error,
 };
 
 /// How well `simulated` reproduces `measured` (one coordinate): `(fit %, NRMSE)` with

@@ -463,8 +463,57 @@ impl LearningLaw {
 pub enum InitialGuess {
     /// `u_0 ≡ 0`.
     Zero,
-    /// Eq. (25) with `q̈_d`: `u_0 = (A P)⁺(q_d) (M(q_d) q̈_d + n(q_d, q̇_d) − A ū)`.
+    /// Eq. (25) with `q̈_d`: `u_0 = (A P)⁺(q_d) (M(q_d) q̈_d + n(q_d, q̇_d) − A ū)`, on tendons
+    /// through `A(q_d)` where the limits hold a tendon ([`ModelBasedSample`]).
     ModelBased,
+}
+
+/// Eq. (25) at one sample of the reference.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelBasedSample {
+    /// `v_d = (A P)⁺ (M q̈_d + n − A ū)` at `q_d`: the wrench the model needs, in the input's
+    /// coordinates (what `ū 1 + P v_d` would give the arm, were those tensions allowed).
+    pub needed: DVector<f64>,
+    /// The input whose tensions give the arm that force through `A(q_d)`, or the nearest the
+    /// limits allow (Gauss–Newton through the tension map, in the output-acceleration metric
+    /// `∂h M⁻¹`); `needed` itself for direct actuation
+    /// and wherever `ū 1 + P v_d` is within the limits.
+    pub input: DVector<f64>,
+    /// What `input`'s tensions give, in `needed`'s coordinates: `(A P)⁺ A (u(input) − ū 1)`.
+    pub delivered: DVector<f64>,
+}
+
+/// Eq. (25) along the reference, `q_d` by [`LearningModel::desired_configurations_from`] the
+/// robot's initial configuration `start`.
+pub fn model_based_inputs(
+    model: &LearningModel,
+    reference: &Reference,
+    start: &[f64],
+) -> Result<Vec<ModelBasedSample>, LawError> {
+    let [qd, qdd, qddd] = model.desired_configurations_from(reference, start)?;
+    let mut data = Data::<f64>::new(&model.model);
+    let mut out = Vec::with_capacity(reference.len());
+    for k in 0..reference.len() {
+        let local = model.local(
+            &mut data,
+            qd[k].as_slice(),
+            qdd[k].as_slice(),
+            k,
+            reference.time[k],
+        )?;
+        let force = &local.mass * &qddd[k] + &local.bias_less_offset;
+        let inverse = pinv(&local.actuation, k, "A P")?;
+        let needed = &inverse * &force;
+        let input = model.through_tensions(&local, &force, needed.clone());
+        let (u, _) = model.actuator_inputs(&input);
+        let delivered = &inverse * (&local.tendon_actuation * (u - &model.input_offset));
+        out.push(ModelBasedSample {
+            needed,
+            input,
+            delivered,
+        });
+    }
+    Ok(out)
 }
 
 /// `u_0` for the reference, `q_d` from the straight arm (`q = 0`) where `h` is nonlinear
@@ -488,22 +537,9 @@ pub fn initial_guess_from(
     let p = model.controls();
     match guess {
         InitialGuess::Zero => Ok(vec![DVector::zeros(p); reference.len()]),
-        InitialGuess::ModelBased => {
-            let [qd, qdd, qddd] = model.desired_configurations_from(reference, start)?;
-            let mut data = Data::<f64>::new(&model.model);
-            let mut out = Vec::with_capacity(reference.len());
-            for k in 0..reference.len() {
-                let local = model.local(
-                    &mut data,
-                    qd[k].as_slice(),
-                    qdd[k].as_slice(),
-                    k,
-                    reference.time[k],
-                )?;
-                let needed = &local.mass * &qddd[k] + &local.bias_less_offset;
-                out.push(pinv(&local.actuation, k, "A P")? * needed);
-            }
-            Ok(out)
-        }
+        InitialGuess::ModelBased => Ok(model_based_inputs(model, reference, start)?
+            .into_iter()
+            .map(|sample| sample.input)
+            .collect()),
     }
 }

@@ -20,6 +20,9 @@ pub struct StopRule {
     pub measure: StopMeasure,
     /// At most this many trials.
     pub max_iterations: usize,
+    /// At least this many trials (never more than `max_iterations`), met tolerance or not: a run that
+    /// plans disturbances for later trials keeps learning through them (Disturbance).
+    pub min_iterations: usize,
 }
 
 /// What a stop rule's measure must be below.
@@ -90,6 +93,8 @@ pub struct IterationReport {
     pub iteration: usize,
     /// Error metrics of trial j.
     pub metrics: ErrorMetrics,
+    /// Whether trial j met the stop rule's tolerance (a run with `min_iterations` goes on).
+    pub met: bool,
     /// `σ̄_j` of the update computed from trial j on the model (`None` on the last trial).
     pub contraction: Option<f64>,
     /// `σ̄_j` with the true plant's gain along trial j, where the plant reports it.
@@ -214,7 +219,8 @@ impl Learner {
             let error = tracking_error(&self.reference, &trial);
             let metrics = error_metrics(&self.reference.time, &error, self.lambda);
             converged = self.stop.met(&metrics);
-            let last = converged || j + 1 >= self.stop.max_iterations;
+            let enough = j + 1 >= self.stop.min_iterations;
+            let last = (converged && enough) || j + 1 >= self.stop.max_iterations;
             let rejected = safeguard.as_mut().is_some_and(|g| {
                 let cost_error = self.model.trial_cost_error(&self.reference, &trial);
                 !g.judge(&cost_error, &input, &trial)
@@ -241,6 +247,7 @@ impl Learner {
             let report = IterationReport {
                 iteration: j,
                 metrics,
+                met: converged,
                 contraction: update.as_ref().map(|u| u.contraction),
                 plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
                 saturated_samples: trial.saturated_samples,
@@ -417,6 +424,7 @@ mod tests {
             tolerance,
             measure,
             max_iterations: 10,
+            min_iterations: 1,
         };
         let scalar = rule(Tolerance::Aggregate(0.005), StopMeasure::Rms);
         let tight = Tolerance::PerComponent(vec![0.005, 0.005, 0.0005]);

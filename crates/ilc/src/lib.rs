@@ -39,8 +39,8 @@ mod trial_domain;
 
 pub use error::LawError;
 pub use law::{
-    FeedbackTerms, InitialGuess, LearningGain, LearningLaw, OutputGain, PointwiseGain,
-    TrialDomainGain, Update, initial_guess, initial_guess_from,
+    FeedbackTerms, InitialGuess, LearningGain, LearningLaw, ModelBasedSample, OutputGain,
+    PointwiseGain, TrialDomainGain, Update, initial_guess, initial_guess_from, model_based_inputs,
 };
 pub use learner::{
     IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, Tolerance,

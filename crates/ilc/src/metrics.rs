@@ -108,6 +108,7 @@ mod tests {
             saturated_samples: 0,
             shortfall: Default::default(),
             true_input_gain: None,
+            applied: None,
         };
         let e = tracking_error(&reference, &trial);
         assert!((e[0][0] + 0.01).abs() < 1e-12, "{}", e[0][0]);

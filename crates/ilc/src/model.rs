@@ -60,6 +60,8 @@ pub(crate) struct Local {
     pub(crate) mass: DMatrix<f64>,
     /// `A P`.
     pub(crate) actuation: DMatrix<f64>,
+    /// `A` (n × m): what the tensions themselves give the arm here.
+    pub(crate) tendon_actuation: DMatrix<f64>,
     /// `n − A ū`, for the model-based guess.
     pub(crate) bias_less_offset: DVector<f64>,
 }
@@ -145,6 +147,7 @@ impl LearningModel {
             curvature: self.output.velocity_product(chain, q, qdot),
             mass,
             actuation,
+            tendon_actuation: data.actuation.clone(),
             bias_less_offset,
         })
     }
@@ -468,7 +471,7 @@ impl LearningModel {
 
     /// The actuator inputs the plant applies for `v` (`ū + P v`, or within the tension limits
     /// [`actuation::TensionMap::tensions`]) and their slope `∂u/∂v` there (m × p).
-    fn actuator_inputs(&self, v: &DVector<f64>) -> (DVector<f64>, DMatrix<f64>) {
+    pub(crate) fn actuator_inputs(&self, v: &DVector<f64>) -> (DVector<f64>, DMatrix<f64>) {
         match self.tension_map() {
             Some(map) => {
                 let m = map.tendons();

@@ -26,6 +26,10 @@ pub struct TrialData {
     /// The true plant's `∂ÿ/∂v` at every sample (output units per input unit per s²), from a
     /// plant that knows its own dynamics (a simulated twin); `None` on hardware.
     pub true_input_gain: Option<Vec<DMatrix<f64>>>,
+    /// The actuator inputs as sent (tendon tensions, N: the currents after the motors'
+    /// register resolution), where the plant knows them better than `input` says (the rig);
+    /// `None` elsewhere.
+    pub applied: Option<Vec<DVector<f64>>>,
 }
 
 /// What the actuator limits cost of the requested controller input over one trial: the

@@ -3,7 +3,7 @@
 //! projection, docs/learning.md "Inputs the tendons can give").
 
 use crate::error::LawError;
-use crate::model::LearningModel;
+use crate::model::{LearningModel, Local};
 use crate::plant::TrialData;
 use actuation::{TensionLimits, TensionMap};
 use dynamics::Data;
@@ -43,6 +43,49 @@ impl LearningModel {
         let mut data = Data::<f64>::new(&self.model);
         let local = self.local(&mut data, q, qdot, sample, time)?;
         Ok(&local.dh * &local.minv_a)
+    }
+
+    /// The input whose tensions give the arm the generalised force `needed` (n entries) at
+    /// the state `local` was evaluated at, `A (u − ū 1) = needed`, or, where no tensions within
+    /// the limits can, the tensions whose output acceleration `∂h M⁻¹ A (u − ū 1)` is nearest
+    /// that of `needed` (the metric the learning projects in; docs/learning.md, "Inputs the
+    /// tendons can give"). `start = (A P)⁺ needed` is exact while `ū 1 + P v` stays within the
+    /// limits; beyond them the tension map would meet `start` in the tension metric of the
+    /// straight arm's `W`, which gives up bend to keep compression. The tensions come from a
+    /// box-constrained least squares, the request is `W (u − ū 1)` (which the map gives back
+    /// exactly); never further from `needed` than `start`, and `start` for direct actuation.
+    pub(crate) fn through_tensions(
+        &self,
+        local: &Local,
+        needed: &DVector<f64>,
+        start: DVector<f64>,
+    ) -> DVector<f64> {
+        let Some(map) = self.tension_map() else {
+            return start;
+        };
+        let Some(minv) = local.mass.clone().try_inverse() else {
+            return start;
+        };
+        let weight = &local.dh * minv;
+        let b = &weight * &local.tendon_actuation;
+        let wanted = &weight * needed;
+        let miss = |v: &DVector<f64>| {
+            let (u, _) = self.actuator_inputs(v);
+            (&wanted - &b * (u - &self.input_offset)).norm()
+        };
+        let (limits, pretension) = (map.limits(), map.pretension());
+        let x = box_least_squares(
+            &b,
+            &wanted,
+            limits.min - pretension,
+            limits.max - pretension,
+        );
+        let candidate = map.wrench_map() * x;
+        if miss(&candidate) < miss(&start) {
+            candidate
+        } else {
+            start
+        }
     }
 
     /// The tendon map `v → u` the plant applies, `None` for direct actuation.
@@ -160,4 +203,89 @@ fn output_metric(gain: &DMatrix<f64>, weights: &DVector<f64>) -> Matrix3<f64> {
     }
     let floor = 1e-9 * metric.trace().max(f64::MIN_POSITIVE);
     metric + Matrix3::identity() * floor
+}
+
+/// `argmin ‖B x − b‖² + μ ‖x‖²` over `lo ≤ x_j ≤ hi` (B: k × m), by a primal active-set method
+/// from the clamped unconstrained solution; `μ = 1e-12 tr(BᵀB)/m` picks the least `‖x‖` (the
+/// tensions nearest the pre-tension) among equal fits, as the tension map does. Written by
+/// hand: m ≤ 16 and it runs once per sample of an initial guess, where a QP crate's setup
+/// would cost more than the solve (docs/learning.md).
+fn box_least_squares(b: &DMatrix<f64>, rhs: &DVector<f64>, lo: f64, hi: f64) -> DVector<f64> {
+    let m = b.ncols();
+    let normal = b.transpose() * b;
+    let mu = 1e-12 * normal.trace().max(f64::MIN_POSITIVE) / m.max(1) as f64;
+    let gram = &normal + DMatrix::identity(m, m) * mu;
+    let target = b.transpose() * rhs;
+    // The free variables' optimum with the held ones fixed at their limits.
+    let optimum = |x: &DVector<f64>, held: &[i8]| -> DVector<f64> {
+        let free: Vec<usize> = (0..m).filter(|&j| held[j] == 0).collect();
+        let mut out = x.clone();
+        if free.is_empty() {
+            return out;
+        }
+        let mut reduced = DMatrix::zeros(free.len(), free.len());
+        let mut right = DVector::zeros(free.len());
+        for (r, &i) in free.iter().enumerate() {
+            right[r] = target[i]
+                - (0..m)
+                    .filter(|&j| held[j] != 0)
+                    .map(|j| gram[(i, j)] * x[j])
+                    .sum::<f64>();
+            for (c, &j) in free.iter().enumerate() {
+                reduced[(r, c)] = gram[(i, j)];
+            }
+        }
+        if let Some(solution) = reduced.cholesky().map(|ch| ch.solve(&right)) {
+            for (r, &i) in free.iter().enumerate() {
+                out[i] = solution[r];
+            }
+        }
+        out
+    };
+    let mut held = vec![0i8; m];
+    let mut x = optimum(&DVector::zeros(m), &held);
+    for j in 0..m {
+        if x[j] <= lo {
+            (x[j], held[j]) = (lo, -1);
+        } else if x[j] >= hi {
+            (x[j], held[j]) = (hi, 1);
+        }
+    }
+    for _ in 0..(8 * m + 8) {
+        let goal = optimum(&x, &held);
+        // Step towards the subspace optimum, stopping at the first limit met.
+        let (mut step, mut blocking) = (1.0, None);
+        for j in (0..m).filter(|&j| held[j] == 0) {
+            let d = goal[j] - x[j];
+            let t = if x[j] + d < lo {
+                (lo - x[j]) / d
+            } else if x[j] + d > hi {
+                (hi - x[j]) / d
+            } else {
+                continue;
+            };
+            if t < step {
+                (step, blocking) = (t.max(0.0), Some((j, if d < 0.0 { -1 } else { 1 })));
+            }
+        }
+        for j in (0..m).filter(|&j| held[j] == 0) {
+            x[j] += step * (goal[j] - x[j]);
+        }
+        if let Some((j, side)) = blocking {
+            (x[j], held[j]) = (if side < 0 { lo } else { hi }, side);
+            continue;
+        }
+        // Release the held variable whose gradient points into the box, the largest first.
+        let gradient = &gram * &x - &target;
+        let scale = 1e-13 * (1.0 + target.amax());
+        let release = (0..m)
+            .map(|j| (j, -f64::from(held[j]) * gradient[j]))
+            .filter(|&(j, pull)| held[j] != 0 && pull < -scale)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match release {
+            Some((j, _)) => held[j] = 0,
+            None => break,
+        }
+    }
+    x
 }

@@ -470,6 +470,7 @@ mod tests {
             max_error: 0.2,
             final_error: 0.05,
             lambda_norm: 0.3,
+            met: false,
             rms_component: vec![0.06 / (j + 1) as f64, 0.08 / (j + 1) as f64, 0.0],
             final_error_component: vec![0.03, 0.04, 0.0],
             sigma,

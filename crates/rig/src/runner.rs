@@ -256,6 +256,9 @@ pub struct TrialTiming {
     pub overruns: usize,
     /// Mean time of a cycle's work, wire included (s).
     pub work_mean: f64,
+    /// Mean time from the encoders' read to the command written (s): how long after the
+    /// configuration recorded for a period its tensions start (identification's input delay).
+    pub input_delay_mean: f64,
 }
 
 /// The rig's recent history, shared with whoever reports it.
@@ -281,6 +284,9 @@ pub struct Sample {
     pub met: bool,
     /// What the tension limits cost of `v` (`v − W (u − ū)`; zero when met).
     pub shortfall: DVector<f64>,
+    /// The tensions sent (N): the goal currents after the motors' register resolution,
+    /// through each tendon's motor and spool.
+    pub tensions: DVector<f64>,
 }
 
 /// The real (or emulated) arm: motors, IMU, estimation, safety.
@@ -302,6 +308,8 @@ pub struct Rig<M: TendonMotorBus, S: OrientationSensor> {
     faulted: Option<String>,
     /// When the motors were last commanded (their watchdog counts from there).
     last_command: Option<Instant>,
+    /// When the encoders were last read (a period's command lands this long after them).
+    last_sensed: Option<Instant>,
     /// Whether the log says yet if the trial loop runs at real-time priority.
     priority_noted: bool,
 }
@@ -352,6 +360,7 @@ impl CycleBuffers {
                 v: zeros(),
                 met: true,
                 shortfall: zeros(),
+                tensions: DVector::zeros(motors),
             },
         }
     }
@@ -448,6 +457,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
             drive,
             faulted: None,
             last_command: None,
+            last_sensed: None,
         })
     }
 
@@ -522,6 +532,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
         self.motors
             .read_states(&mut b.states)
             .map_err(|e| format!("motors: {e}"))?;
+        self.last_sensed = Some(Instant::now());
         let wxyz = self.imu.quaternion().map_err(|e| format!("IMU: {e}"))?;
         for (p, s) in b.pulleys.iter_mut().zip(&b.states) {
             *p = s.position;
@@ -565,6 +576,12 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
         self.motors
             .command_currents(&b.currents)
             .map_err(|e| format!("motors: {e}"))?;
+        for (k, (sent, motor)) in (b.sample.tensions.iter_mut())
+            .zip(&self.drive.motors)
+            .enumerate()
+        {
+            *sent = motor.tension(self.motors.sent_current(k, b.currents[k]));
+        }
         let now = Instant::now();
         let gap = self.last_command.map(|t| now - t);
         self.last_command = Some(now);
@@ -670,6 +687,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
             feedforward.len(),
             self.buffers.sample.q.len(),
             feedforward[0].len(),
+            self.buffers.sample.tensions.len(),
         );
         let t0 = Instant::now();
         for (k, v_k) in feedforward.iter().enumerate() {
@@ -685,6 +703,9 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
             let spent = began.elapsed();
             let overran = Instant::now() > deadline + period;
             record.keep(k, sample);
+            if let (Some(sensed), Some(commanded)) = (self.last_sensed, self.last_command) {
+                record.delay += commanded.saturating_duration_since(sensed).as_secs_f64();
+            }
             record.work += spent.as_secs_f64();
             record.overruns += usize::from(overran);
         }
@@ -693,7 +714,8 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
         self.motors
             .check_hardware()
             .map_err(|e| fault(iteration, "end of the trial,", end, e.to_string()))?;
-        let timing = timing_of(iteration, &record.starts, ts, record.work, record.overruns);
+        let mut timing = timing_of(iteration, &record.starts, ts, record.work, record.overruns);
+        timing.input_delay_mean = record.delay / record.samples().max(1) as f64;
         Ok((self.trial_data(record, ts), timing))
     }
 
@@ -733,6 +755,7 @@ impl<M: TendonMotorBus, S: OrientationSensor> Rig<M, S> {
             shortfall: ilc::Shortfall::of(&record.shortfalls),
             // The rig does not know its own dynamics.
             true_input_gain: None,
+            applied: Some(record.tensions),
         }
     }
 }
@@ -753,23 +776,28 @@ struct Recording {
     q: Vec<DVector<f64>>,
     input: Vec<DVector<f64>>,
     shortfalls: Vec<DVector<f64>>,
+    tensions: Vec<DVector<f64>>,
     /// Start of each cycle since the first (s).
     starts: Vec<f64>,
     unmet: usize,
     /// Total time of the cycles' work (s).
     work: f64,
+    /// Total time from the encoders' read to the command, over the cycles (s).
+    delay: f64,
     overruns: usize,
 }
 
 impl Recording {
-    fn new(samples: usize, dof: usize, inputs: usize) -> Self {
+    fn new(samples: usize, dof: usize, inputs: usize, tendons: usize) -> Self {
         Self {
             q: vec![DVector::zeros(dof); samples],
             input: vec![DVector::zeros(inputs); samples],
             shortfalls: vec![DVector::zeros(inputs); samples],
+            tensions: vec![DVector::zeros(tendons); samples],
             starts: Vec::with_capacity(samples),
             unmet: 0,
             work: 0.0,
+            delay: 0.0,
             overruns: 0,
         }
     }
@@ -784,6 +812,7 @@ impl Recording {
         self.q[k].copy_from(&sample.q);
         self.input[k].copy_from(&sample.v);
         self.shortfalls[k].copy_from(&sample.shortfall);
+        self.tensions[k].copy_from(&sample.tensions);
     }
 }
 
@@ -817,6 +846,7 @@ fn timing_of(iteration: usize, starts: &[f64], ts: f64, work: f64, overruns: usi
         jitter_max: jitter.last().copied().unwrap_or(0.0),
         overruns,
         work_mean: work / samples.max(1) as f64,
+        input_delay_mean: 0.0,
     }
 }
 

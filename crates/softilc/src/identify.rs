@@ -193,6 +193,9 @@ fn controller_numbers(run: &softilc_files::RunSummary) -> StudyController {
         controller: run.controller.clone(),
         converged: run.converged,
         iterations: run.iterations,
+        to_tolerance: (run.per_iteration.iter())
+            .position(|r| r.met)
+            .map(|j| j + 1),
         rms: run.per_iteration.iter().map(|r| r.rms).collect(),
         sigma_model_max: largest(|r| r.sigma),
         sigma_true_plant_max: largest(|r| r.sigma_true_plant),

@@ -187,6 +187,11 @@ enum Command {
         /// force is then constant too: fix the mass (weigh the arm) and leave it out of --free.
         #[arg(long)]
         dl_offset: bool,
+        /// Take a held input's delay as excitation.json's `input_delay` (the host's measure)
+        /// instead of fitting it (the default for data from the rig: the devices' own latency
+        /// is not in the host's clock, and a delay unmodelled reads as damping).
+        #[arg(long)]
+        fixed_delay: bool,
     },
     /// The loop closed on the twin (`cargo xtask identify NAME`): excite the scenario's
     /// plant.robot with the rig's sensing, fit the scenario's robot file to it, and learn the
@@ -600,6 +605,7 @@ fn run(cli: Cli) -> Result<softilc::Outcome> {
             window,
             max_uncertainty,
             dl_offset,
+            fixed_delay,
         } => done((|| {
             let [half, degree] = smoothing[..] else {
                 anyhow::bail!("--smoothing needs HALF,DEGREE, got {smoothing:?}");
@@ -621,6 +627,7 @@ fn run(cli: Cli) -> Result<softilc::Outcome> {
                     },
                     max_relative_error: max_uncertainty,
                     constant_forces: Vec::new(),
+                    fit_input_delay: !fixed_delay,
                 },
                 dl_offset,
             })

@@ -83,9 +83,15 @@ fn a_minimal_scenario_gets_the_shipped_defaults_and_converges() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
             .expect("JSON");
-    let first = &summary["runs"][0]["per_iteration"][0];
-    let sigma = first["sigma"].as_f64().expect("σ̄ of the first update");
-    assert!(sigma <= 1.0 + 1e-12, "σ̄ = {sigma}");
+    // The twin is the model: eq. (25), solved through A(q_d) where the limits hold a tendon,
+    // lands within the tolerance at once (it started at RMS 0.0274 while the tension map's
+    // null-space shift, which is W's and not A(q)'s, went unseen: docs/learning.md).
+    let trials = summary["runs"][0]["per_iteration"]
+        .as_array()
+        .expect("trials");
+    assert_eq!(trials.len(), 1, "{summary}");
+    let first = trials[0]["rms"].as_f64().expect("RMS");
+    assert!(first < 0.005, "RMS₀ {first}");
     assert_eq!(summary["runs"][0]["converged"], true, "{summary}");
     // Converged, but δL cannot reach its target while the arm bends (tendons only pull): the
     // run names that component alone.

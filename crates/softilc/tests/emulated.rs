@@ -428,7 +428,13 @@ fn learns_like_the_simulation(
 /// hidden arm `rig-delta-pcc-unknown.ron` through the emulated motors and IMU (calibration,
 /// torque off between trials, `q` from the estimator, each period's currents held), and the
 /// fit from a start file with the weighed mass (1.3 kg) and a constant force on δL (its
-/// calibration rests on the start model) finds κ, d and κ_δL within 2 % (docs/identify.md).
+/// calibration rests on the start model) finds κ, d and κ_δL within 2 % and d_δL within 5 %,
+/// the targets, under the default 10 % limit on standard errors (docs/identify.md).
+/// That needs the tensions the motors were sent (the 2.69 mA current unit, rounded towards
+/// zero, is 0.48 N on the rig's spools) and the input's delay fitted: the motors' 1 ms current
+/// loop reads as a 1 ms delay of each period's tension (a first-order lag's mean over a 10 ms
+/// period trails by its time constant), and the emulator's 2 ms physics sub-steps add up to
+/// one more; the host's clock sees neither.
 fn excitation_through_the_emulators_identifies_the_hidden_arm() {
     let dir = temp_dir("excite");
     let data = dir.join("data");
@@ -448,10 +454,27 @@ fn excitation_through_the_emulators_identifies_the_hidden_arm() {
     )
     .expect("excitation through the emulators");
     assert_eq!(written.len(), 2);
+    // Held out: another seed, 35 s (the static holds and 14 s of multisine).
+    let held_out = dir.join("held-out");
+    softilc::excite_on_hardware(
+        &repo().join("scenarios/robots/rig-delta-pcc.ron"),
+        Some(&repo().join("scenarios/robots/rig-delta-pcc-unknown.ron")),
+        &identify::ExcitationSettings {
+            duration: 35.0,
+            seed: 2,
+            ..identify::ExcitationSettings::default()
+        },
+        &target,
+        &held_out,
+        std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    )
+    .expect("held-out excitation through the emulators");
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(data.join("excitation.json")).expect("manifest"))
             .expect("JSON");
     assert_eq!(manifest["input_hold"], "zero-order");
+    let measured = manifest["input_delay"].as_f64().expect("the host's delay");
+    assert!(measured > 0.0 && measured < 0.01, "{measured} s");
     for t in manifest["rig"]["trials"].as_array().expect("timed trials") {
         assert!(
             t["overruns"].as_u64().expect("overruns")
@@ -474,14 +497,9 @@ fn excitation_through_the_emulators_identifies_the_hidden_arm() {
             .map(String::from)
             .to_vec(),
         out: dir.join("fitted.ron"),
-        validate: vec![],
+        validate: vec![held_out],
         smoothing: (25, 6),
-        options: identify::FitOptions {
-            // d_δL comes out through the emulators, but loosely (docs/identify.md): accept it
-            // here to see the rest.
-            max_relative_error: 1.0,
-            ..identify::FitOptions::default()
-        },
+        options: identify::FitOptions::default(),
         dl_offset: true,
     })
     .expect("a fit");
@@ -494,8 +512,35 @@ fn excitation_through_the_emulators_identifies_the_hidden_arm() {
             found.fit.std_errors[i],
             100.0 * rel
         );
-        if i < 3 {
-            assert!(rel.abs() < 0.02, "{name}: {:+.3} %", 100.0 * rel);
+        let target = if i < 3 { 0.02 } else { 0.05 };
+        assert!(rel.abs() < target, "{name}: {:+.3} %", 100.0 * rel);
+    }
+    let (_, delay, error) = (found.data_terms())
+        .find(|(name, _, _)| *name == identify::INPUT_DELAY)
+        .expect("the input delay is fitted on held data");
+    eprintln!(
+        "through the emulators: input delay {delay:.3e} ± {error:.1e} s (host {measured:.1e} s)"
+    );
+    // The current loop's 1 ms, plus up to one 2 ms physics sub-step before a command reaches
+    // the arm (the emulator's clock runs in its own phase to the host's: 1.0, 1.03 and 1.8 ms
+    // in three runs).
+    assert!((0.5e-3..3.5e-3).contains(&delay), "{delay} s");
+    // The held-out trials, replayed as held with that delay: the fitted model reproduces
+    // every coordinate better than the start model, the bends to 95 % (δL to 80 %: the
+    // calibration's offset, fitted as a force of the data, is not written into the file).
+    assert_eq!(found.validation.len(), 2);
+    for (fitted, start) in &found.validation {
+        for i in 0..3 {
+            let (f, s) = (fitted.fit_percent[i], start.fit_percent[i]);
+            eprintln!(
+                "through the emulators: {} coordinate {i}: fit {f:.1} % (start {s:.1} %)",
+                fitted.trial
+            );
+            assert!(
+                f > s && f > if i < 2 { 95.0 } else { 80.0 },
+                "{}: {i}: {f} against {s}",
+                fitted.trial
+            );
         }
     }
     let _ = std::fs::remove_dir_all(&dir);

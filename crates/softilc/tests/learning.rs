@@ -57,6 +57,7 @@ fn setup(law: LearningLaw, max_iterations: usize) -> (Learner, TwinPlant) {
             tolerance: Tolerance::Aggregate(1e-4),
             measure: StopMeasure::Rms,
             max_iterations,
+            min_iterations: 1,
         },
         q_filter: None,
         lambda: 1.0,
@@ -171,4 +172,27 @@ fn model_based_initial_guess_lowers_the_first_error() {
         rms_mb < 0.2 * rms_zero,
         "model-based {rms_mb} vs zero {rms_zero}"
     );
+}
+
+/// `stop.min_iterations`: a run whose first trial already meets the tolerance keeps learning
+/// for the trials asked (Disturbance plans hits for later trials), never past
+/// `max_iterations`, and is converged when its last trial meets the tolerance.
+#[test]
+fn a_run_keeps_learning_for_its_minimum_trials() {
+    for (min, max, trials) in [(1, 5, 1), (3, 5, 3), (8, 2, 2)] {
+        let (mut learner, mut plant) = setup(position_and_velocity_law(), max);
+        // Met by the first trial (u₀ = 0 on Track is 0.155 RMS).
+        learner.stop.tolerance = Tolerance::Aggregate(1.0);
+        learner.stop.min_iterations = min;
+        let u0 =
+            initial_guess(InitialGuess::Zero, &learner.model, &learner.reference).expect("zero");
+        let out = learner
+            .run(&mut plant, u0, |_, _, _| Ok(()))
+            .expect("learns");
+        assert_eq!(out.iterations.len(), trials, "min {min}, max {max}");
+        assert!(out.converged, "min {min}, max {max}");
+        let rms: Vec<f64> = out.iterations.iter().map(|r| r.metrics.rms).collect();
+        // The extra trials learned: the error fell from trial to trial.
+        assert!(rms.windows(2).all(|w| w[1] < w[0]), "{rms:?}");
+    }
 }

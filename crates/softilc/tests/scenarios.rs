@@ -391,10 +391,15 @@ fn disturbance_shows_its_hits_and_recovers() {
             "the hit at j = {j} does not show: {rms:?}"
         );
     }
-    // Recovered: after the last hit the error falls below the best before the first one, and
-    // the run meets its tolerance.
-    let before = rms[0].min(rms[1]);
-    assert!(rms[5..].iter().any(|&r| r < before), "{rms:?}");
+    // Recovered: after the last hit the error falls back below the tolerance (a fifth of the
+    // first hit's), and the run went on through both hits although eq. (25) on the exact
+    // model met the tolerance at j = 0 (`stop.min_iterations`).
+    assert!(rms[0] < 0.005, "{rms:?}");
+    let last = *rms.last().expect("trials");
+    assert!(
+        rms.len() >= 7 && last < 0.005 && last < rms[2] / 5.0,
+        "{rms:?}"
+    );
     assert!(summary.converged(), "{rms:?}");
 }
 

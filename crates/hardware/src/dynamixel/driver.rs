@@ -965,9 +965,20 @@ fn apply_settings<L: Link>(
     Ok(())
 }
 
+/// Goal Current register units for `amps`, towards zero: a rounded unit never exceeds the
+/// range the caller limited to.
+fn current_units(amps: f64) -> f64 {
+    (amps / ct::CURRENT_UNIT_A).trunc()
+}
+
 impl<L: Link> TendonMotorBus for XdTendonMotors<L> {
     fn ids(&self) -> &[u8] {
         &self.ids
+    }
+
+    /// The Goal Current register holds whole units of 2.69 mA, rounded towards zero.
+    fn sent_current(&self, _k: usize, amps: f64) -> f64 {
+        current_units(amps) * ct::CURRENT_UNIT_A
     }
 
     /// Off: one broadcast write reaches every motor on the bus (any id, not only ours), then
@@ -1007,8 +1018,7 @@ impl<L: Link> TendonMotorBus for XdTendonMotors<L> {
         let limit = i64::from(self.config.current_limit_units);
         self.goal.clear();
         for (&id, &a) in self.ids.iter().zip(amps) {
-            // Towards zero: a rounded unit never exceeds the range the caller limited to.
-            let units = (a / ct::CURRENT_UNIT_A).trunc();
+            let units = current_units(a);
             if !units.is_finite() || units.abs() > limit as f64 {
                 return Err(err(
                     DeviceErrorKind::Request,

@@ -168,6 +168,14 @@ fn currents_arrive_in_goal_current() {
         .collect();
     // Towards zero: 0.1 A / 2.69 mA = 37.17 → 37; 1 A → 371.7 → 371 (never above the ask).
     assert_eq!(goals, vec![37, -74, 0, 371]);
+    // What a record of the applied currents holds is what reached the register.
+    for (k, (&asked, &units)) in [0.1, -0.2, 0.0, 1.0].iter().zip(&goals).enumerate() {
+        let sent = m.sent_current(k, asked);
+        assert!(
+            (sent - f64::from(units) * ct::CURRENT_UNIT_A).abs() < 1e-15,
+            "{sent}"
+        );
+    }
     assert!(bus(&mut m).motors().iter().all(|x| x.torque_enabled()));
 
     for bad in [

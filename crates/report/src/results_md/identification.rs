@@ -90,7 +90,7 @@ fn block(study: &IdentificationSummary) -> String {
         );
     }
     s.push('\n');
-    s.push_str("| controller | model | trials | RMS j = 0 | RMS last | σ̄ on the model (max) | σ̄ on the arm (max) |\n|---|---|---|---|---|---|---|\n");
+    s.push_str("| controller | model | trials to the tolerance | RMS j = 0 | trials run | RMS last | σ̄ on the model (max) | σ̄ on the arm (max) |\n|---|---|---|---|---|---|---|---|\n");
     let controllers: Vec<&str> = study
         .runs
         .first()
@@ -106,14 +106,17 @@ fn block(study: &IdentificationSummary) -> String {
             let Some(c) = run.controllers.iter().find(|c| c.controller == controller) else {
                 continue;
             };
-            let trials = if c.converged {
-                format!("{}", c.iterations)
+            let trials = c
+                .to_tolerance
+                .map_or_else(|| "not reached".to_string(), |n| n.to_string());
+            let ran = if c.converged {
+                c.iterations.to_string()
             } else {
                 format!("{} (not converged)", c.iterations)
             };
             let _ = writeln!(
                 s,
-                "| {controller} | {} | {trials} | {} | {} | {} | {} |",
+                "| {controller} | {} | {trials} | {} | {ran} | {} | {} | {} |",
                 run.model,
                 fmt4(c.rms.first().copied()),
                 fmt4(c.rms.last().copied()),
