@@ -2,13 +2,14 @@
 //! on the twin and written as CSV, read back and checked, fitted by equation error, validated
 //! by simulating held-out trials, and the fitted robot file written.
 
+use crate::replay::{replay, tension_driven};
 use anyhow::{Context, Result, anyhow, bail};
 use identify::{ExcitationSettings, Fit, Free, Trial};
 use nalgebra::DVector;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
-use sim::{InputMap, Integrator, PlantDifferences, SimSettings, Twin};
+use sim::Integrator;
 use softilc_files::{ActuationSpec, Robot, RobotSpec, coordinate_names};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -45,31 +46,6 @@ fn header(dof: usize, inputs: usize) -> String {
     h.extend((0..dof).map(|i| format!("qdot{i}")));
     h.extend((0..inputs).map(|i| format!("u{i}")));
     h.join(",")
-}
-
-/// The twin of `model` driven by tendon tensions directly (`u = v`, no tension map), from
-/// rest at `initial_q`, sampled every `sample_period`.
-fn tension_driven(
-    model: &dynamics::Model,
-    sample_period: f64,
-    integrator: Integrator,
-    max_steps: usize,
-    initial_q: Vec<f64>,
-) -> Twin {
-    Twin {
-        model: model.clone(),
-        output: kinematics::OutputMap::Identity,
-        view: None,
-        inputs: InputMap::Direct,
-        differences: PlantDifferences::default(),
-        settings: SimSettings {
-            sample_period,
-            integrator,
-            max_steps,
-            ..SimSettings::default()
-        },
-        initial_q,
-    }
 }
 
 /// Writes `excitation.json`: what every recording says (robot, settings, trials, columns,
@@ -496,49 +472,13 @@ pub struct Validation {
 /// Simulates `model` with the trial's recorded inputs from its first measured `q` at rest and
 /// compares the configurations.
 pub fn validate(model: &dynamics::Model, trial: &Trial) -> Result<Validation> {
-    let dt = if trial.time.len() > 1 {
-        (trial.time[trial.time.len() - 1] - trial.time[0]) / (trial.time.len() - 1) as f64
-    } else {
-        bail!("{}: one sample cannot be simulated", trial.name);
-    };
-    // A held input is replayed as held: on a grid HELD_REPLAY times finer, each period's
-    // tensions from its delay on (the twin ramps linearly between its samples, so an edge
-    // spreads over dt / HELD_REPLAY).
-    let (fine, inputs) = match trial.hold {
-        identify::Hold::Linear => (1, trial.u.clone()),
-        identify::Hold::ZeroOrder { delay } => {
-            let steps = HELD_REPLAY;
-            let inputs = (0..(trial.u.len() - 1) * steps + 1)
-                .map(|i| {
-                    let (k, offset) = (i / steps, (i % steps) as f64 * dt / steps as f64);
-                    let held = if offset < delay {
-                        k.saturating_sub(1)
-                    } else {
-                        k
-                    };
-                    trial.u[held.min(trial.u.len() - 1)].clone()
-                })
-                .collect::<Vec<_>>();
-            (steps, inputs)
-        }
-    };
-    let twin = tension_driven(
-        model,
-        dt / fine as f64,
-        Integrator::default(),
-        SimSettings::default().max_steps * fine,
-        trial.q[0].iter().copied().collect(),
-    );
-    let mut record = twin
-        .run_trial(0, &inputs, None)
-        .map_err(|e| anyhow!("simulating {} with the fitted model: {e}", trial.name))?;
-    record.q = record.q.into_iter().step_by(fine).collect();
+    let (simulated, _) = replay(model, trial, trial.q[0].as_slice())?;
     let n = model.dof();
     let mut fit_percent = Vec::with_capacity(n);
     let mut nrmse = Vec::with_capacity(n);
     for i in 0..n {
         let measured: Vec<f64> = trial.q.iter().map(|q| q[i]).collect();
-        let simulated: Vec<f64> = record.q.iter().map(|q| q[i]).collect();
+        let simulated: Vec<f64> = simulated.iter().map(|q| q[i]).collect();
         let (f, e) = identify::fit_quality(&measured, &simulated);
         fit_percent.push(f);
         nrmse.push(e);
@@ -547,13 +487,14 @@ pub fn validate(model: &dynamics::Model, trial: &Trial) -> Result<Validation> {
         trial: trial.name.clone(),
         fit_percent,
         nrmse,
-        simulated: record.q,
+        simulated,
         measured: (trial.time.clone(), trial.q.clone()),
     })
 }
 
-/// Sub-samples per period on which [`validate`] replays a held input.
-const HELD_REPLAY: usize = 10;
+/// Output error's Levenberg–Marquardt iterations at most (`softilc identify --output-error`):
+/// it converged in 3–5 on every data set measured (docs/identify.md).
+pub const OUTPUT_ERROR_ITERATIONS: usize = 20;
 
 /// `softilc identify`'s request.
 #[derive(Debug, Clone)]
@@ -575,6 +516,10 @@ pub struct IdentifyRequest {
     /// Fit a constant force on every `δL` row as well: data from the rig, whose `δL` is
     /// measured from a calibration that rests on the start model (docs/identify.md).
     pub dl_offset: bool,
+    /// Refine the equation-error estimate by output error within this many Levenberg–Marquardt
+    /// iterations ([`OUTPUT_ERROR_ITERATIONS`] from the command line; docs/identify.md);
+    /// `None`: equation error alone.
+    pub output_error: Option<usize>,
 }
 
 /// What `identify` found.
@@ -594,6 +539,9 @@ pub struct Identified {
     pub validation: Vec<(Validation, Validation)>,
     /// Coordinate names.
     pub coordinates: Vec<String>,
+    /// The output-error refinement, when asked for: iterations, and the simulation error's
+    /// RMS per coordinate from the equation-error estimate and at the end.
+    pub refinement: Option<(usize, Vec<f64>, Vec<f64>)>,
 }
 
 impl Identified {
@@ -649,24 +597,54 @@ pub fn identify_robot(request: &IdentifyRequest) -> Result<Identified> {
                 .map(|(i, n)| (i, format!("constant force on {n} (N)"))),
         );
     }
-    let fit = identify::equation_error(&samples, &guesses, &build, &options)
+    let mut fit = identify::equation_error(&samples, &guesses, &build, &options)
         .map_err(|e| anyhow!("identify: {e}; nothing written"))?;
+    let fitted_delay = (fit.names.iter().zip(&fit.values))
+        .find(|(name, _)| name.as_str() == identify::INPUT_DELAY)
+        .map(|(_, v)| *v);
+    // Held inputs are replayed with the delay the fit found (the devices' latency is the
+    // same on every trial of the rig).
+    let with_delay = |mut trial: Trial| {
+        if let (Some(d), identify::Hold::ZeroOrder { delay }) = (fitted_delay, &mut trial.hold) {
+            *delay = d;
+        }
+        trial
+    };
+    let mut refinement = None;
+    if let Some(max_iterations) = request.output_error {
+        let names = coordinate_names(&robot.model);
+        let offsets: Vec<(usize, String)> = (options.constant_forces.iter())
+            .map(|&(c, _)| (c, format!("offset of {} (m)", names[c])))
+            .collect();
+        let replayed: Vec<Trial> = trials.iter().cloned().map(with_delay).collect();
+        let refined = crate::output_error::refine(
+            &replayed,
+            &guesses,
+            &build,
+            &fit,
+            &offsets,
+            options.max_relative_error,
+            max_iterations,
+        )
+        .map_err(|e| anyhow!("identify: {e}; nothing written"))?;
+        refinement = Some((refined.iterations, refined.rms_start, refined.rms));
+        let mut refined_fit = refined.fit;
+        // The held input's delay stays equation error's, reported with the rest.
+        if let Some(i) = fit.names.iter().position(|n| n == identify::INPUT_DELAY) {
+            refined_fit.names.push(identify::INPUT_DELAY.to_string());
+            refined_fit.values.push(fit.values[i]);
+            refined_fit.std_errors.push(fit.std_errors[i]);
+        }
+        fit = refined_fit;
+    }
     let fitted_spec = with_values(&spec, &free, &fit.values);
     let fitted = fitted_spec
         .build()
         .map_err(|e| anyhow!("the fitted robot does not build ({e}); nothing written"))?;
-    // Held inputs are replayed with the delay the fit found (the devices' latency is the
-    // same on the held-out trials).
-    let fitted_delay = (fit.names.iter().zip(&fit.values))
-        .find(|(name, _)| name.as_str() == identify::INPUT_DELAY)
-        .map(|(_, v)| *v);
     let mut validation = Vec::new();
     for dir in &request.validate {
-        for mut trial in read_trials(dir, dof, inputs)? {
-            if let (Some(d), identify::Hold::ZeroOrder { delay }) = (fitted_delay, &mut trial.hold)
-            {
-                *delay = d;
-            }
+        for trial in read_trials(dir, dof, inputs)? {
+            let trial = with_delay(trial);
             let with_fit = validate(&fitted.model, &trial)?;
             let with_start = validate(&robot.model, &trial)?;
             validation.push((with_fit, with_start));
@@ -680,6 +658,7 @@ pub fn identify_robot(request: &IdentifyRequest) -> Result<Identified> {
         seconds,
         validation,
         coordinates: coordinate_names(&robot.model),
+        refinement,
     };
     let written = fitted_file(&text, &robot, request, &identified)?;
     softilc_files::parse_robot(&written, &request.out)
@@ -773,6 +752,13 @@ fn fitted_file(
         "// Equation error, weighted least squares: condition number {:.3e}, {} equations.\n",
         found.fit.condition, found.fit.rows
     ));
+    if let Some((iterations, from, to)) = &found.refinement {
+        head.push_str(&format!(
+            "// Then output error (Levenberg–Marquardt, {iterations} iterations): simulation RMS per coordinate {} from {}.\n",
+            short_list(to),
+            short_list(from)
+        ));
+    }
     for (fit, _) in &found.validation {
         let quality: Vec<String> = (found.coordinates.iter().zip(&fit.fit_percent))
             .map(|(c, f)| format!("{c} {f:.1} %"))
@@ -785,6 +771,12 @@ fn fitted_file(
     }
     let _ = robot;
     Ok(head + &body)
+}
+
+/// `[a, b, c]` to 4 significant digits.
+fn short_list(values: &[f64]) -> String {
+    let cells: Vec<String> = values.iter().map(|v| format!("{v:.3e}")).collect();
+    format!("[{}]", cells.join(", "))
 }
 
 /// The byte range of the number after the field name at `line:column` (1-based, characters).

@@ -33,8 +33,10 @@
 mod hardware;
 mod identification;
 mod model_report;
+mod output_error;
 mod plan;
 mod reach;
+mod replay;
 mod rig_file;
 mod run;
 mod speed_series;
@@ -46,9 +48,9 @@ pub use hardware::{
     HardwareTarget, MotorBus, calibrate, emulated_arm, rig_setup, tendon_drive, write_calibration,
 };
 pub use identification::{
-    ExciteRequest, FreeParameter, Identified, IdentifyRequest, PARAMETER_NAMES, Sensing,
-    Validation, absolute, excite, excite_on_hardware, free_parameters, identify_robot, read_trials,
-    validate, value_of, with_values,
+    ExciteRequest, FreeParameter, Identified, IdentifyRequest, OUTPUT_ERROR_ITERATIONS,
+    PARAMETER_NAMES, Sensing, Validation, absolute, excite, excite_on_hardware, free_parameters,
+    identify_robot, read_trials, validate, value_of, with_values,
 };
 pub use model_report::{EnergyReport, ModelReport, ReportError, evaluate};
 pub use plan::{ControllerSetup, InitialInput, Plan, Scenario, Target, load_scenario};

@@ -5,7 +5,8 @@
 
 use identify::{ExcitationSettings, FitOptions};
 use softilc_experiment::{
-    ExciteRequest, Identified, IdentifyRequest, Sensing, excite, identify_robot,
+    ExciteRequest, Identified, IdentifyRequest, OUTPUT_ERROR_ITERATIONS, Sensing, excite,
+    identify_robot,
 };
 use std::path::{Path, PathBuf};
 
@@ -59,6 +60,7 @@ fn request(data: &Path, validate: &Path, out: &Path, free: &[&str]) -> IdentifyR
         smoothing: (25, 6),
         options: FitOptions::default(),
         dl_offset: false,
+        output_error: None,
     }
 }
 
@@ -241,5 +243,52 @@ fn bad_data_and_names_are_refused_naming_the_problem() {
     let err = attempt(request(&data, &data, &out, &FIVE));
     assert!(err.contains("samples"), "{err}");
     assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Output error removes what the smoothing costs equation error: with a coarse filter
+/// (half-width 40, degree 2) the noise-free fit's damping and mass come out biased (d_δL
+/// +2.6 %, mass −0.3 %); refined by Levenberg–Marquardt on the twin's simulation, every
+/// parameter is back within 0.01 % and the simulation error falls at least tenfold on every
+/// coordinate; the fitted file says so.
+#[test]
+fn output_error_removes_the_smoothing_bias_of_equation_error() {
+    let dir = temp_dir("output-error");
+    record(&dir.join("data"), 1, Sensing::default());
+    let out = dir.join("fitted.ron");
+    let coarse = |output_error: Option<usize>| IdentifyRequest {
+        smoothing: (40, 2),
+        validate: vec![],
+        output_error,
+        ..request(&dir.join("data"), &dir.join("data"), &out, &FIVE)
+    };
+    let biased = identify_robot(&coarse(None)).expect("equation error");
+    let worst = errors(&biased).iter().fold(0.0f64, |m, r| m.max(r.abs()));
+    assert!(
+        worst > 0.01,
+        "the coarse filter biases equation error ({worst})"
+    );
+    // Cut short, it says so and writes nothing.
+    std::fs::remove_file(&out).expect("equation error wrote its fit");
+    let err = identify_robot(&coarse(Some(1))).expect_err("one iteration is not enough");
+    assert!(
+        err.to_string().contains("did not converge in 1 iterations") && !out.exists(),
+        "{err}"
+    );
+    let refined = identify_robot(&coarse(Some(OUTPUT_ERROR_ITERATIONS))).expect("output error");
+    for (rel, name) in errors(&refined).iter().zip(FIVE) {
+        assert!(rel.abs() < 1e-4, "{name}: {:+.4} %", 100.0 * rel);
+    }
+    let (iterations, from, to) = refined.refinement.clone().expect("refined");
+    eprintln!("{iterations} iterations, simulation RMS {from:?} → {to:?}");
+    assert!(
+        from.iter().zip(&to).all(|(a, b)| *b * 10.0 < *a),
+        "{from:?} → {to:?}"
+    );
+    let text = std::fs::read_to_string(&out).expect("written");
+    assert!(
+        text.contains("// Then output error (Levenberg–Marquardt"),
+        "{text}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

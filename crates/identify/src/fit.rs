@@ -597,19 +597,7 @@ pub fn equation_error(
         .map(|(k, x)| (x * weights[k % n]).powi(2))
         .sum();
     let unexplained = (weighted / explained.max(1e-300)).sqrt();
-    // Residuals that are not white (smoothing, windows that overlap, model error) carry fewer
-    // independent equations than rows: inflate by the AR(1) factor (1 + ρ₁)/(1 − ρ₁) of the
-    // worst coordinate, ρ₁ the lag-1 autocorrelation of its weighted residuals.
-    let inflation = (0..n)
-        .map(|c| {
-            let series: Vec<f64> = residual.iter().skip(c).step_by(n).copied().collect();
-            let energy: f64 = series.iter().map(|r| r * r).sum();
-            let lag: f64 = series.windows(2).map(|w| w[0] * w[1]).sum();
-            let rho = (lag / energy.max(1e-300)).clamp(0.0, 0.9999);
-            (1.0 + rho) / (1.0 - rho)
-        })
-        .fold(1.0, f64::max)
-        .min((rows / n) as f64);
+    let inflation = correlation_inflation(&residual, n);
     let _ = weights.len();
     let std_errors: Vec<f64> = (0..p_all)
         .map(|i| (cov_unit[(i, i)] * s2 * inflation).sqrt())
@@ -650,6 +638,24 @@ pub fn equation_error(
         unexplained,
         inflation,
     })
+}
+
+/// The variance inflation of residuals `r` (`n` coordinates interleaved) that are not white
+/// (smoothing, windows that overlap, model error): they carry fewer independent equations
+/// than rows, so the AR(1) factor `(1 + ρ₁)/(1 − ρ₁)` of the worst coordinate, `ρ₁` the lag-1
+/// autocorrelation of its residuals, at most the samples per coordinate.
+pub fn correlation_inflation(r: &DVector<f64>, n: usize) -> f64 {
+    let n = n.max(1);
+    (0..n)
+        .map(|c| {
+            let series: Vec<f64> = r.iter().skip(c).step_by(n).copied().collect();
+            let energy: f64 = series.iter().map(|x| x * x).sum();
+            let lag: f64 = series.windows(2).map(|w| w[0] * w[1]).sum();
+            let rho = (lag / energy.max(1e-300)).clamp(0.0, 0.9999);
+            (1.0 + rho) / (1.0 - rho)
+        })
+        .fold(1.0, f64::max)
+        .min((r.len() / n) as f64)
 }
 
 fn rms_per_coordinate(r: &DVector<f64>, n: usize) -> Vec<f64> {

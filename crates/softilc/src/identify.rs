@@ -140,6 +140,18 @@ pub fn table(found: &Identified, out: &Path) -> String {
         found.fit.condition,
         found.fit.inflation.sqrt()
     );
+    if let Some((iterations, from, to)) = &found.refinement {
+        let rms = |v: &[f64]| {
+            let cells: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
+            cells.join(", ")
+        };
+        let _ = writeln!(
+            s,
+            "then output error: {iterations} Levenberg–Marquardt iterations, simulation RMS per coordinate {} (equation error's: {})",
+            rms(to),
+            rms(from)
+        );
+    }
     let _ = writeln!(
         s,
         "{:<22} {:>13} {:>13} {:>11} {:>8}",
@@ -253,6 +265,7 @@ pub fn identification_study(
         smoothing: (25, 6),
         options: identify::FitOptions::default(),
         dl_offset: false,
+        output_error: None,
     })?;
     let fit_seconds = started.elapsed().as_secs_f64();
     let truth = softilc_files::load_robot(&plant_path)?;

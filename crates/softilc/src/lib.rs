@@ -27,10 +27,10 @@ pub use identify::{ExciteArgs, STUDY_FREE, excite, identification_study, identif
 pub use progress::{Reporter, SweepReporter};
 pub use softilc_experiment::{
     ControllerSetup, EnergyReport, ExciteRequest, HardwareTarget, Identified, IdentifyRequest,
-    InitialInput, ModelReport, OUT_OF_REACH_FRACTION, Plan, ReportError, RigSetup, RunObserver,
-    Scenario, Sensing, Silent, Sweep, SweepCell, SweepError, SweepObserver, Target, TwinPlant,
-    Validation, emulated_arm, evaluate, excite_on_hardware, load_scenario, load_sweep,
-    out_of_reach, reference_reach, rig_setup, tendon_drive,
+    InitialInput, ModelReport, OUT_OF_REACH_FRACTION, OUTPUT_ERROR_ITERATIONS, Plan, ReportError,
+    RigSetup, RunObserver, Scenario, Sensing, Silent, Sweep, SweepCell, SweepError, SweepObserver,
+    Target, TwinPlant, Validation, emulated_arm, evaluate, excite_on_hardware, load_scenario,
+    load_sweep, out_of_reach, reference_reach, rig_setup, tendon_drive,
 };
 pub use softilc_files::{
     AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, EmulatorSummary,

@@ -192,6 +192,11 @@ enum Command {
         /// is not in the host's clock, and a delay unmodelled reads as damping).
         #[arg(long)]
         fixed_delay: bool,
+        /// Refine the equation-error estimate by output error: Levenberg–Marquardt on the
+        /// twin's simulation of the recorded inputs (seconds per iteration for a minute of
+        /// data; docs/identify.md).
+        #[arg(long)]
+        output_error: bool,
     },
     /// The loop closed on the twin (`cargo xtask identify NAME`): excite the scenario's
     /// plant.robot with the rig's sensing, fit the scenario's robot file to it, and learn the
@@ -606,6 +611,7 @@ fn run(cli: Cli) -> Result<softilc::Outcome> {
             max_uncertainty,
             dl_offset,
             fixed_delay,
+            output_error,
         } => done((|| {
             let [half, degree] = smoothing[..] else {
                 anyhow::bail!("--smoothing needs HALF,DEGREE, got {smoothing:?}");
@@ -630,6 +636,7 @@ fn run(cli: Cli) -> Result<softilc::Outcome> {
                     fit_input_delay: !fixed_delay,
                 },
                 dl_offset,
+                output_error: output_error.then_some(softilc::OUTPUT_ERROR_ITERATIONS),
             })
             .map(|_| ())
         })()),

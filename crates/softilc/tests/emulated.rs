@@ -501,6 +501,7 @@ fn excitation_through_the_emulators_identifies_the_hidden_arm() {
         smoothing: (25, 6),
         options: identify::FitOptions::default(),
         dl_offset: true,
+        output_error: None,
     })
     .expect("a fit");
     let truth = [7.0, 7.5, 7000.0, 150.0];
