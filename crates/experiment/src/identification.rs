@@ -557,6 +557,21 @@ impl Identified {
         .skip(self.free.len())
         .map(|((n, v), e)| (n.as_str(), *v, *e))
     }
+
+    /// The output-error refinement in one line (the table and the fitted file's header),
+    /// `None` without one.
+    pub fn refinement_line(&self) -> Option<String> {
+        let (iterations, from, to) = self.refinement.as_ref()?;
+        let list = |values: &[f64]| {
+            let cells: Vec<String> = values.iter().map(|v| format!("{v:.3e}")).collect();
+            format!("[{}]", cells.join(", "))
+        };
+        Some(format!(
+            "output error (Levenberg–Marquardt, {iterations} iterations): simulation RMS per coordinate {} from {}",
+            list(to),
+            list(from)
+        ))
+    }
 }
 
 /// Fits, validates and writes the fitted robot file (only when everything succeeded).
@@ -588,9 +603,9 @@ pub fn identify_robot(request: &IdentifyRequest) -> Result<Identified> {
             start: s,
         })
         .collect();
+    let names = coordinate_names(&robot.model);
     let mut options = request.options.clone();
     if request.dl_offset {
-        let names = coordinate_names(&robot.model);
         options.constant_forces.extend(
             (names.iter().enumerate())
                 .filter(|(_, n)| n.starts_with("δL"))
@@ -612,7 +627,6 @@ pub fn identify_robot(request: &IdentifyRequest) -> Result<Identified> {
     };
     let mut refinement = None;
     if let Some(max_iterations) = request.output_error {
-        let names = coordinate_names(&robot.model);
         let offsets: Vec<(usize, String)> = (options.constant_forces.iter())
             .map(|&(c, _)| (c, format!("offset of {} (m)", names[c])))
             .collect();
@@ -657,7 +671,7 @@ pub fn identify_robot(request: &IdentifyRequest) -> Result<Identified> {
         samples: samples.q.len(),
         seconds,
         validation,
-        coordinates: coordinate_names(&robot.model),
+        coordinates: names,
         refinement,
     };
     let written = fitted_file(&text, &robot, request, &identified)?;
@@ -752,12 +766,8 @@ fn fitted_file(
         "// Equation error, weighted least squares: condition number {:.3e}, {} equations.\n",
         found.fit.condition, found.fit.rows
     ));
-    if let Some((iterations, from, to)) = &found.refinement {
-        head.push_str(&format!(
-            "// Then output error (Levenberg–Marquardt, {iterations} iterations): simulation RMS per coordinate {} from {}.\n",
-            short_list(to),
-            short_list(from)
-        ));
+    if let Some(line) = found.refinement_line() {
+        head.push_str(&format!("// Then {line}.\n"));
     }
     for (fit, _) in &found.validation {
         let quality: Vec<String> = (found.coordinates.iter().zip(&fit.fit_percent))
@@ -771,12 +781,6 @@ fn fitted_file(
     }
     let _ = robot;
     Ok(head + &body)
-}
-
-/// `[a, b, c]` to 4 significant digits.
-fn short_list(values: &[f64]) -> String {
-    let cells: Vec<String> = values.iter().map(|v| format!("{v:.3e}")).collect();
-    format!("[{}]", cells.join(", "))
 }
 
 /// The byte range of the number after the field name at `line:column` (1-based, characters).

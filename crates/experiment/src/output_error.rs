@@ -10,9 +10,9 @@
 //! either side). A Jacobian only steers the steps, so its discretisation costs iterations,
 //! never accuracy.
 
-use crate::replay::replay;
+use crate::replay::{Replayed, replay};
 use anyhow::{Result, anyhow, bail};
-use dynamics::{Data, Model, forward_dynamics, mass_matrix};
+use dynamics::{Data, Model, forward_dynamics};
 use identify::{Fit, Free, Hold, Samples, Trial};
 use nalgebra::{DMatrix, DVector};
 use num_dual::Dual64;
@@ -21,9 +21,6 @@ use num_dual::Dual64;
 const STEP_TOLERANCE: f64 = 1e-6;
 /// Implicit-Euler sub-steps of the sensitivities per sample.
 const SENSITIVITY_SUBSTEPS: usize = 4;
-
-/// A simulation error and, when asked for, its Jacobian.
-type Evaluated = (DVector<f64>, Option<DMatrix<f64>>);
 
 /// What the refinement found.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,16 +55,12 @@ pub(crate) fn refine(
         .first()
         .and_then(|t| t.q.first())
         .map_or(0, DVector::len);
-    let weights_from = |error: &DVector<f64>| -> Vec<f64> {
-        let count = (error.len() / n.max(1)).max(1) as f64;
-        (0..n)
-            .map(|c| (error.iter().skip(c).step_by(n).map(|x| x * x).sum::<f64>() / count).sqrt())
-            .collect()
-    };
+    let rms = |error: &DVector<f64>| identify::fit::rms_per_coordinate(error, n.max(1));
     let mut theta: Vec<f64> = fit.values[..p].to_vec();
     theta.extend(std::iter::repeat_n(0.0, offsets.len()));
-    let (mut error, _) = simulate_all(trials, build, &theta, p, offsets, false)?;
-    let rms_start = weights_from(&error);
+    let (mut error, paths) = simulate_all(trials, build, &theta, p, offsets)?;
+    let mut jacobian = jacobian_all(trials, build, &theta, p, offsets, &paths)?;
+    let rms_start = rms(&error);
     let weights: Vec<f64> = rms_start.iter().map(|s| 1.0 / s.max(1e-12)).collect();
     let cost = |e: &DVector<f64>| -> f64 {
         (e.iter().enumerate())
@@ -82,8 +75,6 @@ pub(crate) fn refine(
         }
         (e, j)
     };
-    let (_, jacobian) = simulate_all(trials, build, &theta, p, offsets, true)?;
-    let mut jacobian = jacobian.expect("asked for");
     let mut current = cost(&error);
     let mut lambda = 1e-3;
     let (mut iterations, mut converged) = (0, false);
@@ -103,16 +94,16 @@ pub(crate) fn refine(
                 continue;
             };
             let candidate: Vec<f64> = theta.iter().zip(step.iter()).map(|(t, s)| t + s).collect();
-            match simulate_all(trials, build, &candidate, p, offsets, false) {
-                Ok((e, _)) if cost(&e) < current => {
-                    accepted = Some((candidate, e, step));
+            match simulate_all(trials, build, &candidate, p, offsets) {
+                Ok((e, paths)) if cost(&e) < current => {
+                    accepted = Some((candidate, e, paths, step));
                     break;
                 }
                 // Worse, or a model the twin cannot run (a step too far): damp harder.
                 _ => lambda *= 10.0,
             }
         }
-        let Some((candidate, e, step)) = accepted else {
+        let Some((candidate, e, paths, step)) = accepted else {
             // No step lowers the cost: at the optimum, to the damping's resolution.
             converged = true;
             break;
@@ -123,9 +114,8 @@ pub(crate) fn refine(
         converged = moved < STEP_TOLERANCE;
         (theta, current) = (candidate, cost(&e));
         error = e;
-        jacobian = simulate_all(trials, build, &theta, p, offsets, true)?
-            .1
-            .expect("asked for");
+        // Along the trajectory the accepted step was simulated on: no second simulation.
+        jacobian = jacobian_all(trials, build, &theta, p, offsets, &paths)?;
         lambda = (lambda / 10.0).max(1e-12);
     }
     if !converged {
@@ -173,7 +163,7 @@ pub(crate) fn refine(
             std_errors,
             condition: largest / singular.min().max(1e-300),
             rows,
-            residual_rms: weights_from(&error),
+            residual_rms: rms(&error),
             singular_values: singular.iter().copied().collect(),
             // The weighted simulation error against the weighted recorded signal.
             unexplained: (we.norm_squared() / recorded.max(1e-300)).sqrt(),
@@ -181,80 +171,97 @@ pub(crate) fn refine(
         },
         iterations,
         rms_start,
-        rms: weights_from(&error),
+        rms: rms(&error),
     })
 }
 
 /// The simulation error (simulated less recorded `q`, sample after sample, trial after trial)
-/// at `theta` (`p` physical parameters, then the offsets), and with `jacobian` its Jacobian.
+/// at `theta` (`p` physical parameters, then the offsets), and each trial's simulated `q`, `q̇`.
 fn simulate_all(
     trials: &[Trial],
     build: &(dyn Fn(&[f64]) -> Result<Model, String> + Sync),
     theta: &[f64],
     p: usize,
     offsets: &[(usize, String)],
-    jacobian: bool,
-) -> Result<Evaluated> {
+) -> Result<(DVector<f64>, Vec<Replayed>)> {
     let model = build(&theta[..p]).map_err(|e| anyhow!("output error: {e}"))?;
-    let sides: Vec<(Model, Model, f64)> = if jacobian {
-        (0..p)
-            .map(|i| {
-                let h = 1e-3 * theta[i].abs().max(1e-9);
-                let (mut plus, mut minus) = (theta[..p].to_vec(), theta[..p].to_vec());
-                plus[i] += h;
-                minus[i] -= h;
-                Ok((build(&plus)?, build(&minus)?, h))
+    let results = per_trial(trials, |k| {
+        simulate_one(&trials[k], &model, theta, p, offsets)
+    });
+    let (mut errors, mut paths) = (Vec::new(), Vec::new());
+    for (trial, r) in trials.iter().zip(results) {
+        let (e, path) = r.map_err(|e| anyhow!("output error on {}: {e}", trial.name))?;
+        errors.extend(e.iter().copied());
+        paths.push(path);
+    }
+    Ok((DVector::from_vec(errors), paths))
+}
+
+/// The simulation error's Jacobian at `theta`, along the trajectories `paths` that
+/// [`simulate_all`] gave there.
+fn jacobian_all(
+    trials: &[Trial],
+    build: &(dyn Fn(&[f64]) -> Result<Model, String> + Sync),
+    theta: &[f64],
+    p: usize,
+    offsets: &[(usize, String)],
+    paths: &[Replayed],
+) -> Result<DMatrix<f64>> {
+    let model = build(&theta[..p]).map_err(|e| anyhow!("output error: {e}"))?;
+    let sides: Vec<(Model, Model, f64)> = (0..p)
+        .map(|i| {
+            let h = 1e-3 * theta[i].abs().max(1e-9);
+            let (mut plus, mut minus) = (theta[..p].to_vec(), theta[..p].to_vec());
+            plus[i] += h;
+            minus[i] -= h;
+            Ok((build(&plus)?, build(&minus)?, h))
+        })
+        .collect::<Result<_, String>>()
+        .map_err(|e| anyhow!("output error: {e}"))?;
+    let results = per_trial(trials, |k| {
+        jacobian_one(&trials[k], &model, &sides, &paths[k], p, offsets)
+    });
+    let cols = p + offsets.len();
+    let rows = trials.iter().map(|t| t.q.len()).sum::<usize>() * model.dof();
+    let mut out = DMatrix::zeros(rows, cols);
+    let mut row = 0;
+    for (trial, r) in trials.iter().zip(results) {
+        let j = r.map_err(|e| anyhow!("output error on {}: {e}", trial.name))?;
+        out.view_mut((row, 0), (j.nrows(), cols)).copy_from(&j);
+        row += j.nrows();
+    }
+    Ok(out)
+}
+
+/// `work(k)` for every trial `k`, one thread per trial (the shipped excitations are two).
+fn per_trial<T: Send>(
+    trials: &[Trial],
+    work: impl Fn(usize) -> Result<T> + Sync,
+) -> Vec<Result<T>> {
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..trials.len())
+            .map(|k| {
+                let work = &work;
+                s.spawn(move || work(k))
             })
-            .collect::<Result<_, String>>()
-            .map_err(|e| anyhow!("output error: {e}"))?
-    } else {
-        Vec::new()
-    };
-    let results: Vec<Result<Evaluated>> = std::thread::scope(|s| {
-        let handles: Vec<_> = (trials.iter())
-            .map(|t| s.spawn(|| one_trial(t, &model, &sides, theta, p, offsets, jacobian)))
             .collect();
         (handles.into_iter())
             .map(|h| {
                 h.join()
-                    .unwrap_or_else(|_| Err(anyhow!("a simulation panicked")))
+                    .unwrap_or_else(|_| Err(anyhow!("a worker panicked")))
             })
             .collect()
-    });
-    let mut errors = Vec::new();
-    let mut jacobians = Vec::new();
-    for (trial, r) in trials.iter().zip(results) {
-        let (e, j) = r.map_err(|e| anyhow!("output error on {}: {e}", trial.name))?;
-        errors.extend(e.iter().copied());
-        if let Some(j) = j {
-            jacobians.push(j);
-        }
-    }
-    let error = DVector::from_vec(errors);
-    let stacked = jacobian.then(|| {
-        let cols = p + offsets.len();
-        let mut out = DMatrix::zeros(error.len(), cols);
-        let mut row = 0;
-        for j in &jacobians {
-            out.view_mut((row, 0), (j.nrows(), cols)).copy_from(j);
-            row += j.nrows();
-        }
-        out
-    });
-    Ok((error, stacked))
+    })
 }
 
-/// One trial's simulation error at `theta` and, with `sides` (the models a step either side
-/// in each physical parameter), its Jacobian.
-fn one_trial(
+/// One trial simulated at `theta`: its error and its simulated `q`, `q̇`.
+fn simulate_one(
     trial: &Trial,
     model: &Model,
-    sides: &[(Model, Model, f64)],
     theta: &[f64],
     p: usize,
     offsets: &[(usize, String)],
-    jacobian: bool,
-) -> Result<Evaluated> {
+) -> Result<(DVector<f64>, Replayed)> {
     let n = model.dof();
     let len = trial.q.len();
     // Started at rest from the first recorded configuration, less the offsets.
@@ -271,22 +278,30 @@ fn one_trial(
         }
         error.rows_mut(k * n, n).copy_from(&(y - &trial.q[k]));
     }
-    if !jacobian {
-        return Ok((error, None));
-    }
+    Ok((error, (q, qdot)))
+}
+
+/// One trial's Jacobian along its simulated trajectory `(q, qdot)`, with `sides` the models a
+/// step either side in each physical parameter.
+fn jacobian_one(
+    trial: &Trial,
+    model: &Model,
+    sides: &[(Model, Model, f64)],
+    (q, qdot): &Replayed,
+    p: usize,
+    offsets: &[(usize, String)],
+) -> Result<DMatrix<f64>> {
+    let n = model.dof();
+    let len = trial.q.len();
     let params = p + offsets.len();
-    let dt = (trial.time[len - 1] - trial.time[0]) / (len - 1).max(1) as f64;
+    let dt = trial.sample_period().unwrap_or(0.0);
     // The input in effect at sample k (a delayed hold still applies the one before).
-    let input = |k: usize| -> &DVector<f64> {
-        match trial.hold {
-            Hold::ZeroOrder { delay } if delay > 0.0 && k > 0 => &trial.u[k - 1],
-            _ => &trial.u[k],
-        }
-    };
+    let input = |k: usize| &trial.u[trial.hold.input_index(k, 0.0)];
     // q̈, F = ∂f/∂x and G = ∂f/∂θ at every sample of the simulated trajectory.
     let mut data = Data::<f64>::new(model);
     let mut dual = Data::<Dual64>::new(model);
     let mut qddot = Vec::with_capacity(len);
+    let mut mass = Vec::with_capacity(len);
     let mut f = Vec::with_capacity(len);
     for k in 0..len {
         let u = input(k);
@@ -301,6 +316,10 @@ fn one_trial(
         .map_err(|e| anyhow!("t = {:.3} s: {e}", k as f64 * dt))?
         .clone();
         qddot.push(a);
+        let Some(ch) = data.mass_matrix.clone().cholesky() else {
+            bail!("t = {:.3} s: M is not positive definite", k as f64 * dt);
+        };
+        mass.push(ch);
         let ud: Vec<Dual64> = u.iter().map(|&x| Dual64::from(x)).collect();
         let mut fk = DMatrix::zeros(2 * n, 2 * n);
         fk.view_mut((0, n), (n, n)).fill_with_identity();
@@ -333,11 +352,7 @@ fn one_trial(
         let column = (identify::fit::residuals(plus, &at, form).map_err(|e| anyhow!("{e}"))?
             - identify::fit::residuals(minus, &at, form).map_err(|e| anyhow!("{e}"))?)
             / (2.0 * h);
-        for k in 0..len {
-            let mass = mass_matrix(model, &mut data, q[k].as_slice()).clone();
-            let Some(ch) = mass.cholesky() else {
-                bail!("t = {:.3} s: M is not positive definite", k as f64 * dt);
-            };
+        for (k, ch) in mass.iter().enumerate() {
             let rate = ch.solve(&column.rows(k * n, n).into_owned());
             for r in 0..n {
                 g[k][(n + r, i)] = -rate[r];
@@ -376,5 +391,5 @@ fn one_trial(
         }
         record(&mut jac, k + 1, &s);
     }
-    Ok((error, Some(jac)))
+    Ok(jac)
 }

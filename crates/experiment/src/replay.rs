@@ -44,9 +44,7 @@ pub(crate) fn replay(
     trial: &Trial,
     initial_q: &[f64],
 ) -> Result<Replayed> {
-    let dt = if trial.time.len() > 1 {
-        (trial.time[trial.time.len() - 1] - trial.time[0]) / (trial.time.len() - 1) as f64
-    } else {
+    let Some(dt) = trial.sample_period() else {
         bail!("{}: one sample cannot be simulated", trial.name);
     };
     // A held input is replayed as held: on a grid HELD_REPLAY times finer, each period's
@@ -54,17 +52,12 @@ pub(crate) fn replay(
     // spreads over dt / HELD_REPLAY).
     let (fine, inputs) = match trial.hold {
         identify::Hold::Linear => (1, trial.u.clone()),
-        identify::Hold::ZeroOrder { delay } => {
+        hold @ identify::Hold::ZeroOrder { .. } => {
             let steps = HELD_REPLAY;
             let inputs = (0..(trial.u.len() - 1) * steps + 1)
                 .map(|i| {
                     let (k, offset) = (i / steps, (i % steps) as f64 * dt / steps as f64);
-                    let held = if offset < delay {
-                        k.saturating_sub(1)
-                    } else {
-                        k
-                    };
-                    trial.u[held.min(trial.u.len() - 1)].clone()
+                    trial.u[hold.input_index(k, offset).min(trial.u.len() - 1)].clone()
                 })
                 .collect::<Vec<_>>();
             (steps, inputs)

@@ -22,6 +22,15 @@ pub struct Trial {
     pub hold: Hold,
 }
 
+impl Trial {
+    /// The mean sample period (s), from the first and last sample times; `None` below two
+    /// samples.
+    pub fn sample_period(&self) -> Option<f64> {
+        let len = self.time.len();
+        (len > 1).then(|| (self.time[len - 1] - self.time[0]) / (len - 1) as f64)
+    }
+}
+
 /// How a recorded input went between samples.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub enum Hold {
@@ -38,6 +47,16 @@ pub enum Hold {
 }
 
 impl Hold {
+    /// Which sample's input is in effect `offset` (s, `0 ≤ offset < dt`) after sample `k`:
+    /// its own, or for a delayed hold the one before it until `delay` has passed (a linear
+    /// hold is taken at its sample).
+    pub fn input_index(self, k: usize, offset: f64) -> usize {
+        match self {
+            Hold::ZeroOrder { delay } if offset < delay => k.saturating_sub(1),
+            _ => k,
+        }
+    }
+
     /// The input in effect at sample `k` of a trial whose inputs are `u` (sample `k`'s own
     /// one, or for a delayed hold, the one before it until `delay` has passed): the weights of
     /// `(u_k, u_{k−1})` averaged over the interval `[t_k, t_k+1]`.
@@ -203,7 +222,7 @@ pub fn differentiate(trials: &[Trial], filter: &SavitzkyGolay) -> Result<Samples
                 2 * m + 1
             )));
         }
-        let dt = (trial.time[len - 1] - trial.time[0]) / (len - 1) as f64;
+        let dt = trial.sample_period().unwrap_or(f64::NAN);
         if dt.is_nan() || dt <= 0.0 {
             return Err(FitError::Data(format!(
                 "{}: the time column does not increase",
@@ -658,7 +677,8 @@ pub fn correlation_inflation(r: &DVector<f64>, n: usize) -> f64 {
         .min((r.len() / n) as f64)
 }
 
-fn rms_per_coordinate(r: &DVector<f64>, n: usize) -> Vec<f64> {
+/// The RMS of residuals `r` per coordinate (`n` interleaved).
+pub fn rms_per_coordinate(r: &DVector<f64>, n: usize) -> Vec<f64> {
     let count = (r.len() / n).max(1) as f64;
     (0..n)
         .map(|i| (r.iter().skip(i).step_by(n).map(|x| x * x).sum::<f64>() / count).sqrt())

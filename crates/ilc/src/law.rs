@@ -475,9 +475,9 @@ pub struct ModelBasedSample {
     /// coordinates (what `ū 1 + P v_d` would give the arm, were those tensions allowed).
     pub needed: DVector<f64>,
     /// The input whose tensions give the arm that force through `A(q_d)`, or the nearest the
-    /// limits allow (Gauss–Newton through the tension map, in the output-acceleration metric
-    /// `∂h M⁻¹`); `needed` itself for direct actuation
-    /// and wherever `ū 1 + P v_d` is within the limits.
+    /// limits allow in the output-acceleration metric `∂h M⁻¹` (a box-constrained least
+    /// squares in the tensions); `needed` itself for direct actuation and wherever
+    /// `ū 1 + P v_d` is within the limits.
     pub input: DVector<f64>,
     /// What `input`'s tensions give, in `needed`'s coordinates: `(A P)⁺ A (u(input) − ū 1)`.
     pub delivered: DVector<f64>,
@@ -492,6 +492,7 @@ pub fn model_based_inputs(
 ) -> Result<Vec<ModelBasedSample>, LawError> {
     let [qd, qdd, qddd] = model.desired_configurations_from(reference, start)?;
     let mut data = Data::<f64>::new(&model.model);
+    let map = model.tension_map();
     let mut out = Vec::with_capacity(reference.len());
     for k in 0..reference.len() {
         let local = model.local(
@@ -504,8 +505,10 @@ pub fn model_based_inputs(
         let force = &local.mass * &qddd[k] + &local.bias_less_offset;
         let inverse = pinv(&local.actuation, k, "A P")?;
         let needed = &inverse * &force;
-        let input = model.through_tensions(&local, &force, needed.clone());
-        let (u, _) = model.actuator_inputs(&input);
+        let (input, u) = match &map {
+            Some(map) => model.through_tensions(map, &local, &force, needed.clone()),
+            None => (needed.clone(), model.actuator_inputs(&needed).0),
+        };
         let delivered = &inverse * (&local.tendon_actuation * (u - &model.input_offset));
         out.push(ModelBasedSample {
             needed,

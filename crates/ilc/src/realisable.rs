@@ -53,26 +53,28 @@ impl LearningModel {
     /// limits; beyond them the tension map would meet `start` in the tension metric of the
     /// straight arm's `W`, which gives up bend to keep compression. The tensions come from a
     /// box-constrained least squares, the request is `W (u − ū 1)` (which the map gives back
-    /// exactly); never further from `needed` than `start`, and `start` for direct actuation.
+    /// exactly); never further from `needed` than `start`. Returns the request and the
+    /// tensions `map` gives for it.
     pub(crate) fn through_tensions(
         &self,
+        map: &TensionMap,
         local: &Local,
         needed: &DVector<f64>,
         start: DVector<f64>,
-    ) -> DVector<f64> {
-        let Some(map) = self.tension_map() else {
-            return start;
+    ) -> (DVector<f64>, DVector<f64>) {
+        let tensions = |v: &DVector<f64>| {
+            let mut u = DVector::zeros(map.tendons());
+            map.tensions(v.as_slice(), u.as_mut_slice());
+            u
         };
+        let start_tensions = tensions(&start);
         let Some(minv) = local.mass.clone().try_inverse() else {
-            return start;
+            return (start, start_tensions);
         };
         let weight = &local.dh * minv;
         let b = &weight * &local.tendon_actuation;
         let wanted = &weight * needed;
-        let miss = |v: &DVector<f64>| {
-            let (u, _) = self.actuator_inputs(v);
-            (&wanted - &b * (u - &self.input_offset)).norm()
-        };
+        let miss = |u: &DVector<f64>| (&wanted - &b * (u - &self.input_offset)).norm();
         let (limits, pretension) = (map.limits(), map.pretension());
         let x = box_least_squares(
             &b,
@@ -81,10 +83,11 @@ impl LearningModel {
             limits.max - pretension,
         );
         let candidate = map.wrench_map() * x;
-        if miss(&candidate) < miss(&start) {
-            candidate
+        let candidate_tensions = tensions(&candidate);
+        if miss(&candidate_tensions) < miss(&start_tensions) {
+            (candidate, candidate_tensions)
         } else {
-            start
+            (start, start_tensions)
         }
     }
 

@@ -140,17 +140,8 @@ pub fn table(found: &Identified, out: &Path) -> String {
         found.fit.condition,
         found.fit.inflation.sqrt()
     );
-    if let Some((iterations, from, to)) = &found.refinement {
-        let rms = |v: &[f64]| {
-            let cells: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
-            cells.join(", ")
-        };
-        let _ = writeln!(
-            s,
-            "then output error: {iterations} Levenberg–Marquardt iterations, simulation RMS per coordinate {} (equation error's: {})",
-            rms(to),
-            rms(from)
-        );
+    if let Some(line) = found.refinement_line() {
+        let _ = writeln!(s, "then {line}");
     }
     let _ = writeln!(
         s,
