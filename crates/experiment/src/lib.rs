@@ -62,4 +62,5 @@ pub use rig_file::RigSetup;
 pub use run::{RunObserver, RunOptions, Silent, run_scenario};
 pub use speed_series::run_speed_series;
 pub use sweep::{Sweep, SweepCell, SweepError, SweepObserver, SweepOptions, load_sweep, run_sweep};
-pub use twin_plant::TwinPlant;
+pub use trace::summary_of;
+pub use twin_plant::{TwinPlant, trial_data};

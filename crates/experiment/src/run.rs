@@ -45,6 +45,17 @@ pub trait RunObserver: Sync {
     fn controller_started(&self, _scenario: &Scenario, _controller: &str, _budget: usize) {}
     /// One trial of `controller` was measured and recorded.
     fn iteration(&self, _scenario: &Scenario, _controller: &str, _report: &IterationReport) {}
+    /// One trial of `controller` (`pd` for the PD baseline) as measured, with the feedforward
+    /// input it ran (zero for `pd`); called before [`RunObserver::iteration`], after its trace
+    /// is on disk.
+    fn trial(
+        &self,
+        _scenario: &Scenario,
+        _controller: &str,
+        _trial: &TrialData,
+        _feedforward: &[DVector<f64>],
+    ) {
+    }
     /// A line worth keeping (a warning, an outcome), already prefixed with the run's names.
     fn note(&self, _line: &str) {}
     /// `controller` (a learning run, or `pd` for the PD baseline) stopped with `error`; by
@@ -277,6 +288,7 @@ impl RunContext<'_> {
             last_errors = Some(ComponentErrors::of(&error, final_measure));
             self.record_trial(index, &trace_dir, report, trial, input)
                 .map_err(|e| format!("{e:#}"))?;
+            self.observer.trial(setup.scenario, name, trial, input);
             self.observer.iteration(setup.scenario, name, report);
             self.warn_if_not_contracting(controller, report);
             Ok(())
@@ -378,6 +390,7 @@ impl RunContext<'_> {
                 let zero = vec![DVector::zeros(controls); setup.reference.len()];
                 let path = self.out.join("traces").join("pd.csv");
                 write_trace(&path, &setup.reference, &trial, &zero)?;
+                self.observer.trial(setup.scenario, "pd", &trial, &zero);
                 self.observer.note(&format!(
                     "{:>16} {:<16} RMS {:.5}  max {:.5}",
                     self.name(),

@@ -71,9 +71,10 @@ pub(crate) fn remove_old_traces(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `plant_is_model`: the twin's dynamics are the model's, so σ̄ on the plant is σ̄ (not for
-/// trial-domain laws, whose σ̄ is the linear model's prediction).
-pub(crate) fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummary {
+/// A trial's line in summary.json's `per_iteration`. `plant_is_model`: the twin's dynamics
+/// are the model's, so σ̄ on the plant is σ̄ (not for trial-domain laws, whose σ̄ is the
+/// linear model's prediction).
+pub fn summary_of(report: &IterationReport, plant_is_model: bool) -> IterationSummary {
     let ErrorMetrics {
         rms,
         max_error,

@@ -1,8 +1,8 @@
 //! The simulated twin as an ILC plant: where the simulator and the learning meet.
 
 use ilc::{PdGains, Plant, PlantError, TrialData};
-use nalgebra::DVector;
-use sim::{Feedback, Trajectory, Twin};
+use nalgebra::{DMatrix, DVector};
+use sim::{Feedback, Trajectory, TrialRecord, Twin};
 
 /// A [`Twin`] tracking `reference`, seen by the learning as a [`Plant`].
 #[derive(Debug, Clone)]
@@ -37,17 +37,22 @@ impl Plant for TwinPlant {
         let gains = (self.report_true_gain && feedback.is_none())
             .then(|| self.twin.input_gains(&r).ok())
             .flatten();
-        Ok(TrialData {
-            true_input_gain: gains,
-            applied: None,
-            saturated_samples: r.saturated.iter().filter(|&&s| s).count(),
-            shortfall: ilc::Shortfall::of(&r.shortfall),
-            time: r.time,
-            q: r.q,
-            qdot: r.qdot,
-            y: r.y,
-            ydot: r.ydot,
-            input: r.v,
-        })
+        Ok(trial_data(r, gains))
+    }
+}
+
+/// A twin's trial record as the learning sees it, with the true plant's `∂ÿ/∂v` if known.
+pub fn trial_data(r: TrialRecord, true_input_gain: Option<Vec<DMatrix<f64>>>) -> TrialData {
+    TrialData {
+        true_input_gain,
+        applied: None,
+        saturated_samples: r.saturated.iter().filter(|&&s| s).count(),
+        shortfall: ilc::Shortfall::of(&r.shortfall),
+        time: r.time,
+        q: r.q,
+        qdot: r.qdot,
+        y: r.y,
+        ydot: r.ydot,
+        input: r.v,
     }
 }

@@ -10,6 +10,7 @@ use crate::realisable::Projection;
 use crate::reference::Reference;
 use crate::trial_domain::q_norm_squared;
 use nalgebra::DVector;
+use std::borrow::Cow;
 
 /// When Algorithm 1 stops (the paper's "or j ≥ max_iter" is read as "and j < max_iter").
 #[derive(Debug, Clone, PartialEq)]
@@ -160,6 +161,15 @@ pub enum LearnError {
         /// `σ̄` of the failing update.
         contraction: f64,
     },
+    /// A session was stepped out of turn (a trial measured after the learning stopped, or
+    /// twice without the update in between).
+    #[error("iteration {iteration}: {message}")]
+    OutOfTurn {
+        /// Iteration.
+        iteration: usize,
+        /// What was out of turn.
+        message: String,
+    },
     /// The observer (e.g. the writer of results) failed.
     #[error("iteration {iteration}: {message}")]
     Observer {
@@ -198,96 +208,37 @@ impl Learner {
         initial_input: Vec<DVector<f64>>,
         mut observe: impl FnMut(&IterationReport, &TrialData, &[DVector<f64>]) -> Result<(), String>,
     ) -> Result<LearningOutcome, LearnError> {
-        // The tendons deliver the nearest realisable wrench of u₀: learn from that one.
-        let mut input = self.model.delivered_inputs(&initial_input);
-        let mut iterations = Vec::new();
-        let mut converged = false;
-        let mut predicted_rms = None;
-        let mut safeguard = self.law.gain.output_weights().map(|q| Safeguard {
-            weights: q.clone(),
-            caution: 1.0,
-            best: None,
-            expected: None,
-        });
-        for j in 0..self.stop.max_iterations.max(1) {
-            let trial = plant
-                .trial(j, &input, None)
-                .map_err(|source| LearnError::Plant {
-                    iteration: j,
-                    source,
-                })?;
-            let error = tracking_error(&self.reference, &trial);
-            let metrics = error_metrics(&self.reference.time, &error, self.lambda);
-            converged = self.stop.met(&metrics);
-            let enough = j + 1 >= self.stop.min_iterations;
-            let last = (converged && enough) || j + 1 >= self.stop.max_iterations;
-            let rejected = safeguard.as_mut().is_some_and(|g| {
-                let cost_error = self.model.trial_cost_error(&self.reference, &trial);
-                !g.judge(&cost_error, &input, &trial)
-            });
-            let update = if last {
-                None
-            } else {
-                let u = self.next_update(safeguard.as_ref(), &input, &trial);
-                Some(u.map_err(|source| LearnError::Law {
-                    iteration: j,
-                    source,
-                })?)
-            };
-            let next =
-                match &update {
-                    Some(u) => Some(self.next_input(u, &input, &trial).map_err(|source| {
-                        LearnError::Law {
-                            iteration: j,
-                            source,
-                        }
-                    })?),
-                    None => None,
-                };
-            let report = IterationReport {
-                iteration: j,
-                metrics,
-                met: converged,
-                contraction: update.as_ref().map(|u| u.contraction),
-                plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
-                saturated_samples: trial.saturated_samples,
-                predicted_rms,
-                rejected,
-                samples: trial.time.len(),
-                shortfall: trial.shortfall.clone(),
-                projection: next.as_ref().and_then(|(_, p)| p.clone()),
-            };
-            observe(&report, &trial, &input).map_err(|message| LearnError::Observer {
+        let mut session = self.start(initial_input);
+        while !session.is_done() {
+            let j = session.iteration();
+            let trial =
+                plant
+                    .trial(j, session.input(), None)
+                    .map_err(|source| LearnError::Plant {
+                        iteration: j,
+                        source,
+                    })?;
+            let report = session.measure(&trial)?;
+            observe(&report, &trial, session.input()).map_err(|message| LearnError::Observer {
                 iteration: j,
                 message,
             })?;
-            iterations.push(report);
-            let Some(update) = update else { break };
-            predicted_rms = update
-                .predicted_error
-                .as_ref()
-                .map(|e| error_metrics(&self.reference.time, e, self.lambda).rms);
-            if let Some(g) = safeguard.as_mut() {
-                g.expected = update.predicted_cost;
-            }
-            let next = next.map(|(n, _)| n).unwrap_or(update.input);
-            if next.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
-                return Err(LearnError::Diverged {
-                    iteration: j,
-                    contraction: update.contraction,
-                });
-            }
-            input = next;
+            session.advance()?;
         }
-        let final_input = match safeguard.and_then(|g| g.best) {
-            Some((_, best, _)) if !converged => best,
-            _ => input,
-        };
-        Ok(LearningOutcome {
-            iterations,
-            converged,
-            final_input,
-        })
+        Ok(session.finish())
+    }
+
+    /// Algorithm 1 one trial at a time, for a plant that is not a [`Plant`] (a script's own
+    /// rig loop): run [`Session::input`], hand back what was measured with
+    /// [`Session::measure`], then [`Session::advance`], until [`Session::is_done`]. The same
+    /// steps as [`Learner::run`], which is built on it.
+    pub fn start(&self, initial_input: Vec<DVector<f64>>) -> Session<'_> {
+        Session::new(Cow::Borrowed(self), initial_input)
+    }
+
+    /// [`Learner::start`] owning the learner (a session that outlives its caller's borrow).
+    pub fn into_session(self, initial_input: Vec<DVector<f64>>) -> Session<'static> {
+        Session::new(Cow::Owned(self), initial_input)
     }
 
     /// The input of the next trial from the update: Q-filtered, then made realisable on a
@@ -345,12 +296,217 @@ impl Learner {
     }
 }
 
+/// One learning run in progress (see [`Learner::start`]): the input of the next trial, the
+/// reports so far, and the update computed from the last measured trial until it is applied.
+#[derive(Debug, Clone)]
+pub struct Session<'a> {
+    learner: Cow<'a, Learner>,
+    /// The input of the next trial (of the last measured one until [`Session::advance`]).
+    input: Vec<DVector<f64>>,
+    iterations: Vec<IterationReport>,
+    converged: bool,
+    predicted_rms: Option<f64>,
+    safeguard: Option<Safeguard>,
+    /// Measured and not yet advanced: the update and next input (`None`: the last trial).
+    pending: Option<Option<(Update, Vec<DVector<f64>>)>>,
+    done: bool,
+}
+
+impl<'a> Session<'a> {
+    fn new(learner: Cow<'a, Learner>, initial_input: Vec<DVector<f64>>) -> Self {
+        // The tendons deliver the nearest realisable wrench of u₀: learn from that one.
+        let input = learner.model.delivered_inputs(&initial_input);
+        let safeguard = learner.law.gain.output_weights().map(|q| Safeguard {
+            weights: q.clone(),
+            caution: 1.0,
+            best: None,
+            expected: None,
+        });
+        Self {
+            learner,
+            input,
+            iterations: Vec::new(),
+            converged: false,
+            predicted_rms: None,
+            safeguard,
+            pending: None,
+            done: false,
+        }
+    }
+
+    /// The learner this session runs.
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+
+    /// The input of the next trial, one controller input per reference sample (until
+    /// [`Session::advance`], of the trial just measured).
+    pub fn input(&self) -> &[DVector<f64>] {
+        &self.input
+    }
+
+    /// Index `j` of the next trial to measure.
+    pub fn iteration(&self) -> usize {
+        self.iterations.len()
+    }
+
+    /// The reports of every measured trial.
+    pub fn iterations(&self) -> &[IterationReport] {
+        &self.iterations
+    }
+
+    /// Whether the last measured trial met the stop rule's tolerance.
+    pub fn converged(&self) -> bool {
+        self.converged
+    }
+
+    /// Whether the stop rule ended the run (or it failed): no more trials.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// Trial `j` = [`Session::iteration`] ran with [`Session::input`] and measured `trial`:
+    /// its report, and the next update computed (applied by [`Session::advance`]). An error
+    /// ends the session.
+    pub fn measure(&mut self, trial: &TrialData) -> Result<IterationReport, LearnError> {
+        let j = self.iteration();
+        if self.done || self.pending.is_some() {
+            return Err(LearnError::OutOfTurn {
+                iteration: j,
+                message: match self.done {
+                    true => "the learning has stopped: no trial is due".to_owned(),
+                    false => "the last trial's update was not applied yet".to_owned(),
+                },
+            });
+        }
+        let result = self.measure_trial(j, trial);
+        if result.is_err() {
+            self.done = true;
+        }
+        result
+    }
+
+    fn measure_trial(
+        &mut self,
+        j: usize,
+        trial: &TrialData,
+    ) -> Result<IterationReport, LearnError> {
+        let learner = &*self.learner;
+        let samples = learner.reference.len();
+        if trial.time.len() != samples || trial.y.len() != samples || trial.ydot.len() != samples {
+            return Err(LearnError::Plant {
+                iteration: j,
+                source: PlantError(format!(
+                    "the trial recorded {} samples, the reference has {samples}",
+                    trial.time.len().min(trial.y.len()).min(trial.ydot.len())
+                )),
+            });
+        }
+        let error = tracking_error(&learner.reference, trial);
+        let metrics = error_metrics(&learner.reference.time, &error, learner.lambda);
+        self.converged = learner.stop.met(&metrics);
+        let enough = j + 1 >= learner.stop.min_iterations;
+        let last = (self.converged && enough) || j + 1 >= learner.stop.max_iterations;
+        let rejected = self.safeguard.as_mut().is_some_and(|g| {
+            let cost_error = learner.model.trial_cost_error(&learner.reference, trial);
+            !g.judge(&cost_error, &self.input, trial)
+        });
+        let law_error = |source| LearnError::Law {
+            iteration: j,
+            source,
+        };
+        let update = match last {
+            true => None,
+            false => Some(
+                learner
+                    .next_update(self.safeguard.as_ref(), &self.input, trial)
+                    .map_err(law_error)?,
+            ),
+        };
+        let next = match &update {
+            Some(u) => Some(
+                learner
+                    .next_input(u, &self.input, trial)
+                    .map_err(law_error)?,
+            ),
+            None => None,
+        };
+        let report = IterationReport {
+            iteration: j,
+            metrics,
+            met: self.converged,
+            contraction: update.as_ref().map(|u| u.contraction),
+            plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
+            saturated_samples: trial.saturated_samples,
+            predicted_rms: self.predicted_rms,
+            rejected,
+            samples: trial.time.len(),
+            shortfall: trial.shortfall.clone(),
+            projection: next.as_ref().and_then(|(_, p)| p.clone()),
+        };
+        self.iterations.push(report.clone());
+        self.pending = Some(update.map(|u| {
+            let next = next.map(|(n, _)| n).unwrap_or_else(|| u.input.clone());
+            (u, next)
+        }));
+        Ok(report)
+    }
+
+    /// Applies the update computed from the last measured trial: [`Session::input`] becomes
+    /// the next trial's, or the session is done after the last trial. A learned input that is
+    /// no longer finite is [`LearnError::Diverged`] (and ends the session).
+    pub fn advance(&mut self) -> Result<(), LearnError> {
+        let iteration = self.iterations.len().saturating_sub(1);
+        let Some(pending) = self.pending.take() else {
+            return Err(LearnError::OutOfTurn {
+                iteration,
+                message: "no trial was measured since the last update".to_owned(),
+            });
+        };
+        let Some((update, next)) = pending else {
+            self.done = true;
+            return Ok(());
+        };
+        let learner = &*self.learner;
+        self.predicted_rms = update
+            .predicted_error
+            .as_ref()
+            .map(|e| error_metrics(&learner.reference.time, e, learner.lambda).rms);
+        if let Some(g) = self.safeguard.as_mut() {
+            g.expected = update.predicted_cost;
+        }
+        if next.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
+            self.done = true;
+            return Err(LearnError::Diverged {
+                iteration,
+                contraction: update.contraction,
+            });
+        }
+        self.input = next;
+        Ok(())
+    }
+
+    /// How the run ended: its reports, whether it converged, and its final input (for a
+    /// trial-domain law that did not converge, the best trial's).
+    pub fn finish(self) -> LearningOutcome {
+        let final_input = match self.safeguard.and_then(|g| g.best) {
+            Some((_, best, _)) if !self.converged => best,
+            _ => self.input,
+        };
+        LearningOutcome {
+            iterations: self.iterations,
+            converged: self.converged,
+            final_input,
+        }
+    }
+}
+
 /// The trust region of the trial-domain laws (Levenberg–Marquardt on the trial): a trial whose
 /// `‖ε‖²_Q` (the error in the chart the law weighs) is above the best so far is rejected (the
 /// next update starts again from the best trial, `caution` × 4); an accepted trial that
 /// achieved at least 3/4 of the predicted decrease halves `caution` (not below 1), one that
 /// achieved less than 1/4 doubles it.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct Safeguard {
     weights: DVector<f64>,
     /// Multiplies R (divides the gradient step).

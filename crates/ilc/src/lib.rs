@@ -43,8 +43,8 @@ pub use law::{
     PointwiseGain, TrialDomainGain, Update, initial_guess, initial_guess_from, model_based_inputs,
 };
 pub use learner::{
-    IterationReport, LearnError, Learner, LearningOutcome, StopMeasure, StopRule, Tolerance,
-    pd_baseline,
+    IterationReport, LearnError, Learner, LearningOutcome, Session, StopMeasure, StopRule,
+    Tolerance, pd_baseline,
 };
 pub use metrics::{ErrorMetrics, error_metrics, tracking_error};
 pub use model::{DEFAULT_INVERSE_DAMPING, LearningModel, MODEL_MIN_BEND};

@@ -296,6 +296,26 @@ impl Twin {
         feedforward: &[DVector<f64>],
         feedback: Option<&Feedback>,
     ) -> Result<TrialRecord, TrialError> {
+        let d = &self.differences;
+        let q0: Vec<f64> = (0..self.model.dof())
+            .map(|i| {
+                let q = self.initial_q.get(i).copied().unwrap_or(0.0);
+                q + d.initial_error.get(i).copied().unwrap_or(0.0)
+            })
+            .collect();
+        let qdot0 = vec![0.0; self.model.dof()];
+        self.run_trial_from(iteration, (&q0, &qdot0), feedforward, feedback)
+    }
+
+    /// [`Twin::run_trial`] from the state `(q₀, q̇₀)` (plant coordinates; `initial_q` and
+    /// `initial_error` are not used) instead of the twin's rest start.
+    pub fn run_trial_from(
+        &self,
+        iteration: usize,
+        (q0, qdot0): (&[f64], &[f64]),
+        feedforward: &[DVector<f64>],
+        feedback: Option<&Feedback>,
+    ) -> Result<TrialRecord, TrialError> {
         let p = self.controls();
         if feedforward.is_empty() || feedforward.iter().any(|v| v.len() != p) {
             return Err(TrialError::InputShape {
@@ -339,10 +359,18 @@ impl Twin {
             jac_count: Cell::new(0),
             near: RefCell::new(self.view.as_ref().map_or(Vec::new(), |v| v.start.clone())),
         };
-        let mut x0 = vec![0.0; 2 * n];
-        for (i, q) in self.initial_q.iter().enumerate() {
-            x0[i] = q + d.initial_error.get(i).copied().unwrap_or(0.0);
+        if q0.len() != n || qdot0.len() != n {
+            return Err(solver_error(
+                iteration,
+                0.0,
+                format!(
+                    "the initial state has {} and {} values, the plant has {n} coordinates",
+                    q0.len(),
+                    qdot0.len()
+                ),
+            ));
         }
+        let x0: Vec<f64> = q0.iter().chain(qdot0).copied().collect();
         let mut recorder = Recorder::new(self, &rhs, iteration, samples, &mut rng);
         recorder.record(0.0, &x0)?;
         let steps = match self.settings.integrator {
