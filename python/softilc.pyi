@@ -10,6 +10,7 @@ Errors: `ValueError` for bad input (shape, NaN, a malformed file with `file:line
 (all `RuntimeError`) for a trial, an update or a run that failed.
 """
 
+import pathlib
 from os import PathLike
 from typing import Any, Optional, Union
 
@@ -32,8 +33,9 @@ class LearningError(RuntimeError):
 class RunError(RuntimeError):
     """A scenario run ended with an error (what `softilc run` exits 1 for)."""
 
-    summary: dict[str, Any]
-    """What the run recorded (summary.json's content, with `traces`)."""
+    summary: Optional[dict[str, Any]]
+    """What the run recorded (summary.json's content, with `traces`); None if it could record
+    nothing (an `out` that cannot be written)."""
 
 class Robot:
     """A robot file's model: `M(q) q̈ + C(q, q̇) q̇ + G(q) + D q̇ + K q = A(q) u + J(q)ᵀ τ_ext`."""
@@ -109,19 +111,20 @@ def simulate(
     q0: Optional[ArrayLike] = None,
     qdot0: Optional[ArrayLike] = None,
     plant: Optional[Twin] = None,
-    method: str = "esdirk34",
+    method: Optional[str] = None,
     rtol: Optional[float] = None,
     atol: Optional[float] = None,
     dt: Optional[float] = None,
     iteration: int = 0,
 ) -> dict[str, Any]:
     """One trial on the twin: u (samples, inputs) sampled at t (from 0, one period apart),
-    piecewise linear between samples; method "esdirk34" (default), "bdf" or "rk4" (step dt).
+    piecewise linear between samples; method "esdirk34", "bdf" or "rk4" (step dt), by default
+    the plant's own (ESDIRK3(4) at rtol 1e-4, atol 1e-6 for a bare robot).
 
     Without plant: `robot` alone, u its m actuator inputs (unlimited), q0 required.
     With plant (`Scenario.twin`): that twin's trial `iteration` (its hits and noise), u the
     controller input, q0/qdot0 in the plant's coordinates (default its rest start), q and y in
-    `robot`'s. Tolerances default to the plant's own.
+    its learning model's, which `robot` must be (`Scenario.robot`).
 
     Returns arrays, one row per sample: t, q, qdot, y, ydot, tensions (actuator inputs
     applied), v (controller input), plant_q, plant_qdot, saturated (bool), shortfall; steps.
@@ -133,7 +136,7 @@ class Scenario:
     @property
     def name(self) -> str: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> pathlib.Path: ...
     @property
     def robot(self) -> Robot:
         """The learning model's robot."""
@@ -156,7 +159,8 @@ class Scenario:
         """Runs it as `softilc run` does (PD baseline, every controller). With out, writes the
         command's files there; without, keeps nothing on disk. Returns summary.json's content
         plus traces (per controller and 'pd', one dict of arrays per trial: t, y, ydot, q, qdot,
-        v, feedforward) and reference. RunError if the run ended with an error."""
+        v, feedforward) and reference. RunError if the run ended with an error. A speed_series
+        is not run here (softilc run runs it): the scenario runs at its own duration."""
 
 def load_scenario(path: Path) -> Scenario:
     """Reads and checks a scenario file and its robots (FileNotFoundError; ValueError with file:line:column)."""

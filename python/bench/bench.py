@@ -27,7 +27,8 @@ U = np.array([0.3, 1.5, -2.0])
 
 
 def per_call(f, number=20000, repeat=7):
-    """Median seconds per call over `repeat` runs of `number` calls."""
+    """Seconds per call: the median of `repeat` runs of `number` calls (criterion's
+    statistic, so that the two figures subtract like for like)."""
     return float(np.median(timeit.repeat(f, number=number, repeat=repeat))) / number
 
 

@@ -4,11 +4,14 @@
 //! batch).
 
 use numpy::ndarray::{ArrayD, IxDyn};
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayDyn, PyArrayLike, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArrayDyn, PyArrayLike, PyArrayMethods, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use std::borrow::Cow;
+use std::sync::Mutex;
 
 /// An array argument: anything `numpy.asarray(x, dtype=float64)` accepts.
 pub type ArrayArg<'py> = PyArrayLike<'py, f64, IxDyn, AllowTypeChange>;
@@ -24,6 +27,36 @@ pub struct StateArg<'a> {
     width: usize,
 }
 
+/// A state argument as passed. A small row-major float64 array is copied (cheaper than
+/// registering a borrow with NumPy, which a single-state call would pay per argument);
+/// anything else is viewed through NumPy's conversion.
+pub enum Arg<'py> {
+    /// The values and the shape.
+    Copied(Vec<f64>, Vec<usize>),
+    /// A borrowed or converted array.
+    Viewed(ArrayArg<'py>),
+}
+
+/// Arrays up to this many values are copied by [`Arg::extract`].
+const COPY_UP_TO: usize = 256;
+
+impl<'py> Arg<'py> {
+    /// `value` (a NumPy array or anything `numpy.asarray` takes), argument `name`.
+    pub fn extract(name: &'static str, value: &Bound<'py, PyAny>) -> PyResult<Self> {
+        if let Ok(array) = value.cast::<PyArrayDyn<f64>>()
+            && array.is_c_contiguous()
+            && array.len() <= COPY_UP_TO
+            && let Ok(values) = array.to_vec()
+        {
+            return Ok(Arg::Copied(values, array.shape().to_vec()));
+        }
+        value
+            .extract()
+            .map(Arg::Viewed)
+            .map_err(|e| PyTypeError::new_err(format!("{name}: not an array of numbers ({e})")))
+    }
+}
+
 impl<'a> StateArg<'a> {
     /// `array` as states of `width` values (`what`: what the values are, for the error).
     pub fn new(
@@ -32,18 +65,43 @@ impl<'a> StateArg<'a> {
         width: usize,
         what: impl FnOnce() -> String,
     ) -> PyResult<Self> {
-        let shape = array.shape();
-        let last = shape.last().copied();
-        if last != Some(width) {
+        // Borrowed only when row-major: `as_slice` also takes Fortran order, which would read
+        // the states transposed.
+        let data = match array.is_c_contiguous().then(|| array.as_slice()) {
+            Some(Ok(s)) => Cow::Borrowed(s),
+            _ => Cow::Owned(array.as_array().iter().copied().collect()),
+        };
+        Self::checked(name, data, array.shape(), width, what)
+    }
+
+    /// [`StateArg::new`] of an [`Arg`].
+    pub fn of(
+        name: &'static str,
+        arg: &'a Arg<'_>,
+        width: usize,
+        what: impl FnOnce() -> String,
+    ) -> PyResult<Self> {
+        match arg {
+            Arg::Copied(values, shape) => {
+                Self::checked(name, Cow::Borrowed(values), shape, width, what)
+            }
+            Arg::Viewed(array) => Self::new(name, array, width, what),
+        }
+    }
+
+    fn checked(
+        name: &'static str,
+        data: Cow<'a, [f64]>,
+        shape: &[usize],
+        width: usize,
+        what: impl FnOnce() -> String,
+    ) -> PyResult<Self> {
+        if shape.last().copied() != Some(width) {
             return Err(PyValueError::new_err(format!(
                 "{name} has shape {shape:?}: its last dimension must be {width} ({})",
                 what()
             )));
         }
-        let data = match array.as_slice() {
-            Ok(s) => Cow::Borrowed(s),
-            Err(_) => Cow::Owned(array.as_array().iter().copied().collect()),
-        };
         if let Some(k) = data.iter().position(|x| !x.is_finite()) {
             return Err(PyValueError::new_err(format!(
                 "{name}{:?} is {}: every value must be finite",
@@ -142,23 +200,48 @@ impl Broadcast {
 }
 
 /// Evaluates `f(states, out)` at every broadcast state of `args`, `width` outputs each, into
-/// one row-major buffer; returns it with the leading shape. `f` gets a workspace from
-/// `workspace` (once per thread) and says why a state failed; the first failing state's index
-/// is named.
+/// one row-major buffer; returns it with the leading shape. `f` gets a workspace (`shared`'s
+/// for a single state when it is free, else one from `workspace`, once per thread) and says
+/// why a state failed; the failing state of lowest index is named. The lock on `shared` is
+/// never held with the GIL released (a second thread would wait for it holding the GIL).
 pub fn evaluate<W, F>(
     py: Python<'_>,
     args: &[&StateArg<'_>],
     width: usize,
     workspace: impl Fn() -> W + Sync + Send,
-    serial_workspace: Option<&mut W>,
+    shared: Option<&Mutex<W>>,
     f: F,
 ) -> PyResult<(Vec<f64>, Vec<usize>)>
 where
+    W: Send,
     F: Fn(&mut W, &[&[f64]], &mut [f64]) -> Result<(), String> + Sync + Send,
 {
+    if args.iter().all(|a| a.leading.is_empty()) {
+        // One state: no broadcast to work out.
+        let mut out = vec![0.0; width];
+        let states: Vec<&[f64]> = args.iter().map(|a| &a.data[..]).collect();
+        let result = match shared.and_then(|m| m.try_lock().ok()) {
+            Some(mut guard) => f(&mut guard, &states, &mut out),
+            None => f(&mut workspace(), &states, &mut out),
+        };
+        return result
+            .map(|()| (out, Vec::new()))
+            .map_err(PyValueError::new_err);
+    }
     let broadcast = Broadcast::of(args)?;
     let count = broadcast.count();
-    let mut out = vec![0.0; count * width];
+    let too_large = || {
+        PyMemoryError::new_err(format!(
+            "the states broadcast to shape {:?} × {width} values: too large to allocate",
+            broadcast.shape
+        ))
+    };
+    let size = count.checked_mul(width).ok_or_else(too_large)?;
+    let mut out = Vec::new();
+    out.try_reserve_exact(size).map_err(|_| too_large())?;
+    out.resize(size, 0.0);
+    // A state's slot (a zero width still walks no slots: nothing to evaluate).
+    let slot = width.max(1);
     let state = |w: &mut W, k: usize, o: &mut [f64]| -> Result<(), (usize, String)> {
         let mut states: [&[f64]; 4] = [&[]; 4];
         for (a, arg) in args.iter().enumerate() {
@@ -167,25 +250,24 @@ where
         f(w, &states[..args.len()], o).map_err(|e| (k, e))
     };
     let result = if count < PARALLEL_FROM {
-        let mut own;
-        let w = match serial_workspace {
-            Some(w) => w,
-            None => {
-                own = workspace();
-                &mut own
-            }
-        };
-        (out.chunks_mut(width.max(1)).enumerate()).try_for_each(|(k, o)| state(w, k, o))
+        let mut evaluate_all =
+            |w: &mut W| (out.chunks_mut(slot).enumerate()).try_for_each(|(k, o)| state(w, k, o));
+        match shared.and_then(|m| m.try_lock().ok()) {
+            Some(mut guard) => evaluate_all(&mut guard),
+            None => evaluate_all(&mut workspace()),
+        }
     } else {
         py.detach(|| {
             let chunk = (count / (4 * rayon::current_num_threads())).clamp(16, 4096);
-            (out.par_chunks_mut(chunk * width.max(1)).enumerate()).try_for_each_init(
-                &workspace,
-                |w, (c, block)| {
-                    (block.chunks_mut(width.max(1)).enumerate())
+            let first_failure = (out.par_chunks_mut(chunk * slot).enumerate())
+                .map_init(&workspace, |w, (c, block)| {
+                    (block.chunks_mut(slot).enumerate())
                         .try_for_each(|(i, o)| state(w, c * chunk + i, o))
-                },
-            )
+                        .err()
+                })
+                .flatten()
+                .min_by_key(|(k, _)| *k);
+            first_failure.map_or(Ok(()), Err)
         })
     };
     match result {
@@ -207,10 +289,20 @@ pub fn to_array<'py>(
     leading: &[usize],
     tail: &[usize],
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    if leading.is_empty() && tail.len() == 1 {
+        // One state's vector: NumPy's own buffer, filled by one copy (half the cost of the
+        // general path, whose array is built from a shape object).
+        return Ok(numpy::PyArray1::from_slice(py, &data).to_dyn().clone());
+    }
     let shape: Vec<usize> = leading.iter().chain(tail).copied().collect();
     let array = ArrayD::from_shape_vec(IxDyn(&shape), data)
         .map_err(|e| PyValueError::new_err(format!("internal shape error: {e}")))?;
-    Ok(array.into_pyarray(py))
+    // Small results are copied into an array NumPy owns: cheaper than handing NumPy the Rust
+    // buffer (an owner object per array), which pays from a few hundred values on.
+    Ok(match array.len() < 256 {
+        true => PyArrayDyn::from_array(py, &array),
+        false => array.into_pyarray(py),
+    })
 }
 
 /// Rows of equal-length vectors as a `(rows, width)` array.

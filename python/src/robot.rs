@@ -1,6 +1,6 @@
 //! `softilc.Robot`: a robot file's model, its terms at NumPy states.
 
-use crate::arrays::{ArrayArg, StateArg, evaluate, to_array};
+use crate::arrays::{Arg, StateArg, evaluate, to_array};
 use crate::file_error;
 use dynamics::{Data, Model, TipWrench};
 use nalgebra::Vector3;
@@ -9,13 +9,14 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use softilc_files::{Robot, coordinate_names};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 
 /// A robot: `M(q) q̈ + C(q, q̇) q̇ + G(q) + D q̇ + K q = A(q) u + J(q)ᵀ τ_ext`, from a robot file.
 #[pyclass(name = "Robot", module = "softilc", frozen)]
 pub struct PyRobot {
     pub(crate) robot: Arc<Robot>,
-    /// The workspace of single-state calls (a batch makes one per thread).
+    /// The workspace of single-state calls (a batch, or a call while another thread holds
+    /// it, makes its own).
     data: Mutex<Data<f64>>,
 }
 
@@ -32,12 +33,6 @@ impl PyRobot {
         &self.robot.model
     }
 
-    fn workspace(&self) -> MutexGuard<'_, Data<f64>> {
-        // A poisoned lock only means an earlier call panicked mid-write; every call overwrites
-        // what it reads.
-        self.data.lock().unwrap_or_else(|p| p.into_inner())
-    }
-
     fn coordinates_text(&self) -> String {
         format!(
             "robot {}: {}",
@@ -46,13 +41,13 @@ impl PyRobot {
         )
     }
 
-    fn q_arg<'a>(&self, name: &'static str, array: &'a ArrayArg<'_>) -> PyResult<StateArg<'a>> {
-        StateArg::new(name, array, self.model().dof(), || self.coordinates_text())
+    fn q_arg<'a>(&self, name: &'static str, array: &'a Arg<'_>) -> PyResult<StateArg<'a>> {
+        StateArg::of(name, array, self.model().dof(), || self.coordinates_text())
     }
 
-    fn u_arg<'a>(&self, array: &'a ArrayArg<'_>) -> PyResult<StateArg<'a>> {
+    fn u_arg<'a>(&self, array: &'a Arg<'_>) -> PyResult<StateArg<'a>> {
         let m = self.model().inputs();
-        StateArg::new("u", array, m, || {
+        StateArg::of("u", array, m, || {
             format!("robot {} has {m} actuator inputs", self.robot.name)
         })
     }
@@ -80,17 +75,14 @@ impl PyRobot {
     {
         let model = self.model();
         let width = tail.iter().product();
-        let (data, leading) = {
-            let mut guard = self.workspace();
-            evaluate(
-                py,
-                args,
-                width,
-                || Data::new(model),
-                Some(&mut *guard),
-                |w, s, o| f(model, w, s, o),
-            )?
-        };
+        let (data, leading) = evaluate(
+            py,
+            args,
+            width,
+            || Data::new(model),
+            Some(&self.data),
+            |w, s, o| f(model, w, s, o),
+        )?;
         to_array(py, data, &leading, tail)
     }
 }
@@ -177,8 +169,9 @@ impl PyRobot {
     fn mass_matrix<'py>(
         &self,
         py: Python<'py>,
-        q: ArrayArg<'py>,
+        q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let q = Arg::extract("q", q)?;
         let q = self.q_arg("q", &q)?;
         let n = self.model().dof();
         self.per_state(py, &[&q], &[n, n], |model, data, s, out| {
@@ -192,10 +185,12 @@ impl PyRobot {
     fn bias<'py>(
         &self,
         py: Python<'py>,
-        q: ArrayArg<'py>,
-        qdot: ArrayArg<'py>,
+        q: &Bound<'py, PyAny>,
+        qdot: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let q = Arg::extract("q", q)?;
         let q = self.q_arg("q", &q)?;
+        let qdot = Arg::extract("qdot", qdot)?;
         let qdot = self.q_arg("qdot", &qdot)?;
         let n = self.model().dof();
         self.per_state(py, &[&q, &qdot], &[n], |model, data, s, out| {
@@ -208,9 +203,10 @@ impl PyRobot {
     fn actuation<'py>(
         &self,
         py: Python<'py>,
-        q: ArrayArg<'py>,
+        q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         self.require_actuation()?;
+        let q = Arg::extract("q", q)?;
         let q = self.q_arg("q", &q)?;
         let (n, m) = (self.model().dof(), self.model().inputs());
         self.per_state(py, &[&q], &[n, m], |model, data, s, out| {
@@ -223,8 +219,9 @@ impl PyRobot {
     fn output<'py>(
         &self,
         py: Python<'py>,
-        q: ArrayArg<'py>,
+        q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let q = Arg::extract("q", q)?;
         let q = self.q_arg("q", &q)?;
         let output = &self.robot.output;
         let p = output.dim(self.model().chain());
@@ -241,8 +238,9 @@ impl PyRobot {
     fn tip_pose<'py>(
         &self,
         py: Python<'py>,
-        q: ArrayArg<'py>,
+        q: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
+        let q = Arg::extract("q", q)?;
         let q = self.q_arg("q", &q)?;
         let model = self.model();
         let (both, leading) = evaluate(
@@ -280,8 +278,9 @@ impl PyRobot {
     fn tip_jacobian<'py>(
         &self,
         py: Python<'py>,
-        q: ArrayArg<'py>,
+        q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let q = Arg::extract("q", q)?;
         let q = self.q_arg("q", &q)?;
         let n = self.model().dof();
         self.per_state(py, &[&q], &[6, n], |model, data, s, out| {
@@ -304,13 +303,16 @@ impl PyRobot {
     fn forward_dynamics<'py>(
         &self,
         py: Python<'py>,
-        q: ArrayArg<'py>,
-        qdot: ArrayArg<'py>,
-        u: ArrayArg<'py>,
-        tau_ext: Option<ArrayArg<'py>>,
+        q: &Bound<'py, PyAny>,
+        qdot: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        tau_ext: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let q = Arg::extract("q", q)?;
         let q = self.q_arg("q", &q)?;
+        let qdot = Arg::extract("qdot", qdot)?;
         let qdot = self.q_arg("qdot", &qdot)?;
+        let u = Arg::extract("u", u)?;
         let u = self.u_arg(&u)?;
         let n = self.model().dof();
         match &tau_ext {
@@ -321,7 +323,8 @@ impl PyRobot {
                 Ok(())
             }),
             Some(tau) => {
-                let tau = StateArg::new("tau_ext", tau, 6, || {
+                let tau = Arg::extract("tau_ext", tau)?;
+                let tau = StateArg::of("tau_ext", &tau, 6, || {
                     "a tip wrench [fx, fy, fz, mx, my, mz], base frame".to_owned()
                 })?;
                 self.per_state(py, &[&q, &qdot, &u, &tau], &[n], |model, data, s, out| {

@@ -222,7 +222,10 @@ impl PyScenario {
     /// controller (and `pd`) one dict of arrays per trial (`t`, `y`, `ydot`, `q`, `qdot`,
     /// `v` the input applied, `feedforward`), and `reference`. A run that ends with an error
     /// (what `softilc run` exits 1 for) raises `RunError`, whose `summary` holds the dict;
-    /// one that does not converge returns with `converged` false.
+    /// one that does not converge returns with `converged` false. A run that could not
+    /// record anything (an `out` that cannot be written) raises `RunError` with `summary`
+    /// `None`. A scenario's `speed_series` is not run here (`softilc run` runs it): this runs
+    /// the scenario at its own duration.
     #[pyo3(signature = (out = None, quiet = true))]
     fn run<'py>(
         &self,
@@ -243,7 +246,15 @@ impl PyScenario {
         if scratch {
             let _ = std::fs::remove_dir_all(&folder);
         }
-        let summary = result.map_err(|e| RunError::new_err(format!("{e:#}")))?;
+        let summary = match result {
+            Ok(summary) => summary,
+            Err(e) => {
+                // Stopped before a summary could be kept (e.g. `out` cannot be written).
+                let err = RunError::new_err(format!("{e:#}"));
+                err.value(py).setattr("summary", py.None())?;
+                return Err(err);
+            }
+        };
         let dict = to_python(py, &summary)?.cast_into::<PyDict>()?;
         let traces = PyDict::new(py);
         let trials = collector

@@ -67,15 +67,20 @@ impl PyTwin {
     }
 }
 
-/// The integrator `method` names, with the tolerances given, else `default`'s when it is
-/// the same method, else the method's defaults.
+/// The integrator `method` names (`None`: `default`'s method), with the tolerances given,
+/// else `default`'s when it is the same method, else the method's defaults.
 fn integrator(
-    method: &str,
+    method: Option<&str>,
     rtol: Option<f64>,
     atol: Option<f64>,
     dt: Option<f64>,
     default: Integrator,
 ) -> PyResult<Integrator> {
+    let method = method.unwrap_or(match default {
+        Integrator::Esdirk34 { .. } => "esdirk34",
+        Integrator::Bdf { .. } => "bdf",
+        Integrator::Rk4 { .. } => "rk4",
+    });
     let (default_rtol, default_atol) = match (method, default) {
         ("esdirk34", Integrator::Esdirk34 { rtol, atol }) => (rtol, atol),
         ("bdf", Integrator::Bdf { rtol, atol }) => (rtol, atol),
@@ -147,17 +152,19 @@ fn sample_period(t: &[f64]) -> PyResult<f64> {
 /// (piecewise linear between samples), the robot started from `(q0, qdot0)`.
 ///
 /// Without `plant`, the twin is `robot` alone: `u` has its `m` actuator inputs per sample
-/// (tensions in N, unlimited), `y` its file's output. With `plant` (a scenario's `Twin`), the
-/// trial is that twin's trial `iteration` (its hits and noise are those of that iteration),
-/// `u` is the controller input (`τx, τy, fz` through the tendons and their limits), `q0`,
-/// `qdot0` are in the plant's coordinates (default: its rest start) and `q`, `y` are
-/// reported in `robot`'s (the learning model's).
+/// (tensions in N, unlimited), `y` its file's output, and the integrator is ESDIRK3(4) at
+/// `rtol = 1e-4`, `atol = 1e-6` unless `method`, `rtol`, `atol` say otherwise. With `plant`
+/// (a scenario's `Twin`), the trial is that twin's trial `iteration` (its hits and noise are
+/// those of that iteration, its integrator the default), `u` is the controller input (`τx, τy,
+/// fz` through the tendons and their limits), `q0`, `qdot0` are in the plant's coordinates
+/// (default: its rest start) and `q`, `y` are reported in the coordinates of the plant's
+/// learning model, which `robot` must be (only its coordinate count is checked).
 ///
 /// Returns a dict of arrays, one row per sample: `t`, `q`, `qdot`, `y`, `ydot`,
 /// `tensions` (the actuator inputs applied), `v` (the controller input commanded),
 /// `plant_q`, `plant_qdot`, `saturated` (bool), `shortfall`; and `steps`.
 #[pyfunction]
-#[pyo3(signature = (robot, t, u, q0 = None, qdot0 = None, plant = None, method = "esdirk34", rtol = None, atol = None, dt = None, iteration = 0))]
+#[pyo3(signature = (robot, t, u, q0 = None, qdot0 = None, plant = None, method = None, rtol = None, atol = None, dt = None, iteration = 0))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -167,7 +174,7 @@ pub fn simulate<'py>(
     q0: Option<ArrayArg<'py>>,
     qdot0: Option<ArrayArg<'py>>,
     plant: Option<&PyTwin>,
-    method: &str,
+    method: Option<&str>,
     rtol: Option<f64>,
     atol: Option<f64>,
     dt: Option<f64>,
@@ -218,7 +225,6 @@ pub fn simulate<'py>(
             initial_q: Vec::new(),
         },
     };
-    twin.settings.sample_period = period;
     twin.settings.integrator = integrator(method, rtol, atol, dt, twin.settings.integrator)?;
     let n = twin.model.dof();
     let names = || {

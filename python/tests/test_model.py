@@ -119,6 +119,14 @@ def test_wrong_shapes_name_the_expected_length():
         robot.forward_dynamics(np.ones(6), np.zeros(6), np.zeros(3), tau_ext=np.zeros(3))
 
 
+def test_an_argument_that_is_no_array_of_numbers_is_a_type_error():
+    robot = softilc.load_robot(ROBOTS / "two-pcc-upright.ron")
+    with pytest.raises(TypeError, match="^q: not an array of numbers"):
+        robot.mass_matrix("abc")
+    with pytest.raises(TypeError, match="^u: not an array of numbers"):
+        robot.forward_dynamics(np.ones(6), np.zeros(6), {"a": 1})
+
+
 def test_nan_states_are_refused_with_their_index():
     robot = softilc.load_robot(ROBOTS / "two-pcc-upright.ron")
     q = np.ones((3, 6))
@@ -139,3 +147,52 @@ def test_robot_files_that_are_missing_or_wrong_raise():
     assert (robot.dof, robot.inputs, robot.outputs) == (3, 4, 3)
     with pytest.raises(ValueError, match="has no actuation"):
         softilc.Robot.from_ron(text.split("actuation:")[0] + ")").actuation(np.zeros(3))
+
+
+def test_fortran_ordered_and_strided_arrays_are_read_as_numpy_indexes_them():
+    robot = softilc.load_robot(ROBOTS / "two-pcc-upright.ron")
+    rng = np.random.default_rng(4)
+    q = np.array([random_state(robot, rng)[0] for _ in range(100)])
+    expected = robot.mass_matrix(q)
+    np.testing.assert_array_equal(robot.mass_matrix(np.asfortranarray(q)), expected)
+    np.testing.assert_array_equal(robot.mass_matrix(np.ascontiguousarray(q.T).T), expected)
+    np.testing.assert_array_equal(robot.mass_matrix(np.repeat(q, 2, axis=0)[::2]), expected)
+
+
+def test_threads_sharing_one_robot_neither_block_nor_mix_their_states():
+    import threading
+
+    robot = softilc.load_robot(ROBOTS / "two-pcc-upright.ron")
+    rng = np.random.default_rng(5)
+    q = np.array([random_state(robot, rng)[0] for _ in range(2000)])
+    qdot, u = np.zeros(6), np.array([0.3, 1.5, -2.0])
+    batch = robot.forward_dynamics(q, qdot, u)
+    singles = [robot.forward_dynamics(x, qdot, u) for x in q[:200]]
+    failures = []
+
+    def batches():
+        for _ in range(20):
+            if not np.array_equal(robot.forward_dynamics(q, qdot, u), batch):
+                failures.append("batch")
+
+    def single_calls():
+        for _ in range(10):
+            if any(not np.array_equal(robot.forward_dynamics(x, qdot, u), s) for x, s in zip(q[:200], singles)):
+                failures.append("single")
+
+    threads = [threading.Thread(target=f) for f in (batches, single_calls, batches, single_calls)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert not any(t.is_alive() for t in threads), "a thread is stuck"
+    assert failures == []
+
+
+def test_a_broadcast_too_large_to_allocate_raises_memory_error():
+    robot = softilc.load_robot(ROBOTS / "two-pcc-upright.ron")
+    # 2^17 × 2^17 states of 6 values: 824 GB (the arguments themselves are views of one row).
+    q = np.broadcast_to(np.ones(6), (1 << 17, 1, 6))
+    qdot = np.broadcast_to(np.zeros(6), (1 << 17, 6))
+    with pytest.raises(MemoryError, match=r"broadcast to shape \[131072, 131072\] × 6 values: too large to allocate"):
+        robot.bias(q, qdot)

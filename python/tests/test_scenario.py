@@ -60,3 +60,11 @@ def test_scenario_files_that_are_missing_or_wrong_raise(tmp_path):
     missing_robot.write_text(text)
     with pytest.raises(FileNotFoundError, match="none.ron"):
         softilc.load_scenario(missing_robot)
+
+
+def test_a_run_that_cannot_write_its_folder_raises_run_error_without_a_summary(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    with pytest.raises(softilc.RunError, match="a-file") as caught:
+        softilc.load_scenario(SCENARIOS / "track.ron").run(out=blocker / "run")
+    assert caught.value.summary is None

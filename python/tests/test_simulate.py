@@ -67,3 +67,18 @@ def test_a_failing_trial_raises_simulation_error_naming_the_time():
     t = np.arange(0, 1.001, 0.01)
     with pytest.raises(softilc.SimulationError, match=r"t = 0.0000 s: segment 0 bend θ = 0.000e0 rad is within"):
         softilc.simulate(robot, t, np.zeros((len(t), 4)), q0=np.zeros(3))
+
+
+def test_simulate_on_a_plant_integrates_as_the_plant_does(tmp_path):
+    text = (SCENARIOS / "track.ron").read_text().replace('"robots/', f'"{SCENARIOS}/robots/')
+    text = text.replace("    stop:", "    simulation: (method: Bdf, rtol: 1e-7, atol: 1e-9),\n    stop:", 1)
+    path = tmp_path / "track-bdf.ron"
+    path.write_text(text)
+    scenario = softilc.load_scenario(path)
+    trace = scenario.run()["traces"]["ilc"][1]
+    twin, robot = scenario.twin, scenario.robot
+    trial = softilc.simulate(robot, trace["t"], trace["feedforward"], plant=twin, iteration=1)
+    np.testing.assert_array_equal(trial["y"], trace["y"])
+    esdirk = softilc.simulate(robot, trace["t"], trace["feedforward"], plant=twin, iteration=1, method="esdirk34")
+    assert not np.array_equal(esdirk["y"], trace["y"])
+    np.testing.assert_allclose(esdirk["y"], trace["y"], rtol=0, atol=1e-4)

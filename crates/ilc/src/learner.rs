@@ -241,6 +241,41 @@ impl Learner {
         Session::new(Cow::Owned(self), initial_input)
     }
 
+    /// Why `trial` cannot be learned from: samples other than the reference's, or vectors of
+    /// another length than the model's outputs and coordinates.
+    fn check_trial(&self, trial: &TrialData) -> Result<(), String> {
+        let samples = self.reference.len();
+        let p = self.reference.y.first().map_or(0, DVector::len);
+        let n = self.model.model.dof();
+        let series: [(&str, usize, &[DVector<f64>]); 4] = [
+            ("y", p, &trial.y),
+            ("ẏ", p, &trial.ydot),
+            ("q", n, &trial.q),
+            ("q̇", n, &trial.qdot),
+        ];
+        if trial.time.len() != samples {
+            return Err(format!(
+                "the trial recorded {} samples, the reference has {samples}",
+                trial.time.len()
+            ));
+        }
+        for (name, width, values) in series {
+            if values.len() != samples {
+                return Err(format!(
+                    "the trial recorded {} samples of {name}, the reference has {samples}",
+                    values.len()
+                ));
+            }
+            if let Some(k) = values.iter().position(|v| v.len() != width) {
+                return Err(format!(
+                    "sample {k} of {name} has {} values, the model {width}",
+                    values[k].len()
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The input of the next trial from the update: Q-filtered, then made realisable on a
     /// tendon robot ([`LearningModel::realisable_update`]), with what that cost: the law's own
     /// projection where it made one (the trial-domain laws; projecting their already
@@ -392,22 +427,20 @@ impl<'a> Session<'a> {
         trial: &TrialData,
     ) -> Result<IterationReport, LearnError> {
         let learner = &*self.learner;
-        let samples = learner.reference.len();
-        if trial.time.len() != samples || trial.y.len() != samples || trial.ydot.len() != samples {
-            return Err(LearnError::Plant {
+        learner
+            .check_trial(trial)
+            .map_err(|message| LearnError::Plant {
                 iteration: j,
-                source: PlantError(format!(
-                    "the trial recorded {} samples, the reference has {samples}",
-                    trial.time.len().min(trial.y.len()).min(trial.ydot.len())
-                )),
-            });
-        }
+                source: PlantError(message),
+            })?;
         let error = tracking_error(&learner.reference, trial);
         let metrics = error_metrics(&learner.reference.time, &error, learner.lambda);
-        self.converged = learner.stop.met(&metrics);
+        let converged = learner.stop.met(&metrics);
         let enough = j + 1 >= learner.stop.min_iterations;
-        let last = (self.converged && enough) || j + 1 >= learner.stop.max_iterations;
-        let rejected = self.safeguard.as_mut().is_some_and(|g| {
+        let last = (converged && enough) || j + 1 >= learner.stop.max_iterations;
+        // Judged on a copy: a failing update leaves the session as it was before the trial.
+        let mut safeguard = self.safeguard.clone();
+        let rejected = safeguard.as_mut().is_some_and(|g| {
             let cost_error = learner.model.trial_cost_error(&learner.reference, trial);
             !g.judge(&cost_error, &self.input, trial)
         });
@@ -419,7 +452,7 @@ impl<'a> Session<'a> {
             true => None,
             false => Some(
                 learner
-                    .next_update(self.safeguard.as_ref(), &self.input, trial)
+                    .next_update(safeguard.as_ref(), &self.input, trial)
                     .map_err(law_error)?,
             ),
         };
@@ -431,10 +464,12 @@ impl<'a> Session<'a> {
             ),
             None => None,
         };
+        self.converged = converged;
+        self.safeguard = safeguard;
         let report = IterationReport {
             iteration: j,
             metrics,
-            met: self.converged,
+            met: converged,
             contraction: update.as_ref().map(|u| u.contraction),
             plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
             saturated_samples: trial.saturated_samples,
