@@ -36,13 +36,27 @@ def test_the_python_loop_learns_as_softilc_run(name, softilc_bin, tmp_path):
     assert learner.done and learner.iteration == len(ours)
 
 
-def test_a_trial_domain_law_learns_as_the_run_does():
+def test_a_variant_learns_as_the_run_does():
     scenario = softilc.load_scenario(SCENARIOS / "track.ron")
     summary = scenario.run()
     assert "paper" in scenario.controllers
     learner = learn_in_python(scenario, "paper")
     theirs = [i["rms"] for i in summary["runs"][1]["per_iteration"]]
     np.testing.assert_allclose([h["rms"] for h in learner.history], theirs, rtol=0, atol=1e-9)
+
+
+def test_a_trial_domain_law_on_another_robot_learns_as_the_run_does():
+    # Regulation: a PCC model learning on the ΔPCC arm (the twin reports q in the model's
+    # coordinates), norm-optimal ILC with its trust region, which rejects two trials.
+    scenario = softilc.load_scenario(SCENARIOS / "regulation.ron")
+    summary = scenario.run()
+    run = next(r for r in summary["runs"] if r["controller"] == "norm-optimal")
+    learner = learn_in_python(scenario, "norm-optimal")
+    ours, theirs = learner.history, run["per_iteration"]
+    assert len(ours) == len(theirs) and learner.converged == run["converged"]
+    np.testing.assert_allclose([h["rms"] for h in ours], [i["rms"] for i in theirs], rtol=0, atol=1e-9)
+    assert [h["rejected"] for h in ours] == [i["rejected"] for i in theirs]
+    assert any(h["rejected"] for h in ours)
 
 
 def test_the_configuration_is_recovered_from_the_output_where_it_determines_it():
