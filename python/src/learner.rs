@@ -1,6 +1,6 @@
 //! `softilc.Learner`: Algorithm 1 with the caller's plant, one trial at a time.
 
-use crate::arrays::{ArrayArg, matrix, rows_of, vector_of};
+use crate::arrays::{ArrayArg, matrix, per_sample, rows_of, vector_of};
 use crate::scenario::{PyScenario, reference_dict, to_python};
 use crate::{LearningError, scenario_error};
 use ilc::{Session, Shortfall, TrialData};
@@ -42,12 +42,6 @@ impl PyLearner {
             model.model.dof(),
             model.controls(),
         )
-    }
-
-    fn array<'py>(&self, py: Python<'py>, v: &[DVector<f64>]) -> PyResult<Bound<'py, PyAny>> {
-        let width = self.dims().3;
-        let slices: Vec<&[f64]> = v.iter().map(|x| x.as_slice()).collect();
-        Ok(matrix(py, &slices, width)?.into_any())
     }
 
     /// `q` and `q̇` from `y` and `ẏ` where the output determines the configuration (`p = n`):
@@ -143,15 +137,7 @@ impl PyLearner {
                 )));
             }
         };
-        let learner = ilc::Learner {
-            model: plan.model.clone(),
-            law: setup.law.clone(),
-            reference: plan.reference.clone(),
-            stop: scenario.stop_rule(),
-            q_filter: plan.q_filter,
-            lambda: scenario.lambda(),
-            inertia_bound: plan.inertia_bounds[index],
-        };
+        let learner = plan.learner(scenario, index);
         Ok(Self {
             session: learner.into_session(u0),
             controller: controller.to_owned(),
@@ -169,13 +155,13 @@ impl PyLearner {
                 self.session.iteration()
             )));
         }
-        self.array(py, self.session.input())
+        per_sample(py, self.session.input())
     }
 
     /// The input of the next trial (of the last one, once the learning stopped).
     #[getter]
     fn input<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        self.array(py, self.session.input())
+        per_sample(py, self.session.input())
     }
 
     /// Hands back what the trial of the current input measured, at the reference's sample
@@ -261,7 +247,7 @@ impl PyLearner {
         step.map_err(|e| LearningError::new_err(format!("controller {}: {e}", self.controller)))?;
         match self.session.is_done() {
             true => Ok(None),
-            false => Ok(Some(self.array(py, self.session.input())?)),
+            false => Ok(Some(per_sample(py, self.session.input())?)),
         }
     }
 
@@ -318,7 +304,7 @@ impl PyLearner {
     #[getter]
     fn final_input<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let outcome = self.session.clone().finish();
-        self.array(py, &outcome.final_input)
+        per_sample(py, &outcome.final_input)
     }
 
     /// The reference: a dict of arrays `t`, `y`, `ydot`, `yddot`, one row per sample.

@@ -48,13 +48,7 @@ impl PyTwin {
     /// The plant's rest start `q0` (its coordinates, `initial_q` plus `plant.initial_error`).
     #[getter]
     fn initial_q(&self) -> Vec<f64> {
-        let e = &self.twin.differences.initial_error;
-        (0..self.twin.model.dof())
-            .map(|i| {
-                self.twin.initial_q.get(i).copied().unwrap_or(0.0)
-                    + e.get(i).copied().unwrap_or(0.0)
-            })
-            .collect()
+        self.twin.rest_start()
     }
 
     fn __repr__(&self) -> String {

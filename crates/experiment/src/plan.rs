@@ -4,8 +4,8 @@
 use actuation::{Actuation, TensionLimits};
 use dynamics::Payload;
 use ilc::{
-    FeedbackTerms, InitialGuess, LearningGain, LearningLaw, LearningModel, OutputGain, PdGains,
-    PointwiseGain, StopMeasure, StopRule, Tolerance, TrialDomainGain, initial_guess_from,
+    FeedbackTerms, InitialGuess, Learner, LearningGain, LearningLaw, LearningModel, OutputGain,
+    PdGains, PointwiseGain, StopMeasure, StopRule, Tolerance, TrialDomainGain, initial_guess_from,
 };
 use kinematics::{CoordinateMap, OutputMap, common_unit};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -723,6 +723,22 @@ pub struct Plan {
     pub inertia_bounds: Vec<f64>,
     /// The learning model's initial configuration, where `q_d` is continued from.
     pub start: Vec<f64>,
+}
+
+impl Plan {
+    /// Algorithm 1 for controller `index` of this plan of `scenario`: its law and inertia
+    /// bound, the plan's model, reference and Q-filter, the scenario's stop rule and λ.
+    pub fn learner(&self, scenario: &Scenario, index: usize) -> Learner {
+        Learner {
+            model: self.model.clone(),
+            law: self.controllers[index].law.clone(),
+            reference: self.reference.clone(),
+            stop: scenario.stop_rule(),
+            q_filter: self.q_filter,
+            lambda: scenario.lambda(),
+            inertia_bound: self.inertia_bounds[index],
+        }
+    }
 }
 
 impl Scenario {

@@ -2,12 +2,12 @@
 //! `summary.json` and a trace written as each trial ends.
 
 use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
-use crate::plan::{ControllerSetup, InitialInput, Scenario, Target};
+use crate::plan::{ControllerSetup, InitialInput, Plan, Scenario, Target};
 use crate::reach::{ComponentErrors, ReferenceReach, out_of_reach, reference_reach};
 use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
-use ilc::{IterationReport, Learner, PdGains, Plant, Reference, TrialData};
+use ilc::{IterationReport, PdGains, Plant, TrialData};
 use nalgebra::DVector;
 use softilc_files::{
     BaselineSummary, RigSummary, RunSummary, RunTraces, Summary, write_json_atomically,
@@ -95,16 +95,7 @@ impl RunObserver for Silent {}
 /// What one run is made of, built once from the plan before any trial.
 struct RunSetup<'a> {
     scenario: &'a Scenario,
-    twin: sim::Twin,
-    trajectory: sim::Trajectory,
-    reference: Reference,
-    model: ilc::LearningModel,
-    controllers: Vec<ControllerSetup>,
-    /// Each controller's `u₀` (`None`: from the PD baseline's trial).
-    first_inputs: Vec<Option<Vec<DVector<f64>>>>,
-    q_filter: Option<ilc::QFilter>,
-    /// The inertia bound of each controller's gain (eq. 24).
-    inertia_bounds: Vec<f64>,
+    plan: Plan,
     /// Where the reference's wrench is beyond the tendons (on the model).
     reach: ReferenceReach,
     /// The run is on the rig (emulated or real), not the twin.
@@ -118,14 +109,7 @@ impl<'a> RunSetup<'a> {
             reach: reference_reach(&plan.model, &plan.reference, &plan.start),
             on_hardware,
             scenario,
-            twin: plan.twin,
-            trajectory: plan.trajectory,
-            reference: plan.reference,
-            model: plan.model,
-            controllers: plan.controllers,
-            first_inputs: plan.first_inputs,
-            q_filter: plan.q_filter,
-            inertia_bounds: plan.inertia_bounds,
+            plan,
         })
     }
 
@@ -136,9 +120,7 @@ impl<'a> RunSetup<'a> {
             description: self.scenario.spec.description.clone(),
             outputs: self.scenario.output_components(),
             inputs: self.scenario.input_components(),
-            runs: self
-                .controllers
-                .iter()
+            runs: (self.plan.controllers.iter())
                 .map(|c| RunSummary {
                     controller: c.name.clone(),
                     initial_guess: c.initial_guess.keyword().to_owned(),
@@ -160,8 +142,8 @@ impl<'a> RunSetup<'a> {
     /// A fresh simulated plant for one job.
     fn twin_plant(&self) -> TwinPlant {
         TwinPlant {
-            twin: self.twin.clone(),
-            reference: self.trajectory.clone(),
+            twin: self.plan.twin.clone(),
+            reference: self.plan.trajectory.clone(),
             report_true_gain: !self.scenario.plant_is_model(),
         }
     }
@@ -179,8 +161,8 @@ enum Job {
 fn schedule(setup: &RunSetup) -> Vec<Vec<Job>> {
     let baseline = setup.scenario.baseline().map(Job::Baseline);
     let baseline_first =
-        (setup.controllers.iter()).any(|c| c.initial_guess == InitialInput::Baseline);
-    let learning = (0..setup.controllers.len()).map(Job::Learn);
+        (setup.plan.controllers.iter()).any(|c| c.initial_guess == InitialInput::Baseline);
+    let learning = (0..setup.plan.controllers.len()).map(Job::Learn);
     if baseline_first {
         vec![baseline.into_iter().collect(), learning.collect()]
     } else {
@@ -236,7 +218,7 @@ impl RunContext<'_> {
 
     /// Controller `index`'s `u₀`, or why there is none.
     fn first_input(&self, index: usize) -> Result<Vec<DVector<f64>>, String> {
-        if let Some(u0) = &self.setup.first_inputs[index] {
+        if let Some(u0) = &self.setup.plan.first_inputs[index] {
             return Ok(u0.clone());
         }
         // The schedule runs the baseline before any controller that starts from it.
@@ -246,7 +228,12 @@ impl RunContext<'_> {
             // delivers through the learning's own map, which the learner applies to u₀).
             (Some(trial), _) if !self.setup.on_hardware => Ok((trial.input.iter())
                 .map(|v| {
-                    let delivered = self.setup.twin.inputs.delivered_saturating(v.as_slice());
+                    let delivered = self
+                        .setup
+                        .plan
+                        .twin
+                        .inputs
+                        .delivered_saturating(v.as_slice());
                     DVector::from_vec(delivered)
                 })
                 .collect()),
@@ -264,7 +251,7 @@ impl RunContext<'_> {
     /// Controller `index`'s whole learning run.
     fn learn(&self, index: usize, plant: &mut dyn Plant) -> Result<()> {
         let setup = self.setup;
-        let controller = &setup.controllers[index];
+        let controller = &setup.plan.controllers[index];
         let name = controller.name.as_str();
         let trace_dir = self.out.join("traces").join(name);
         std::fs::create_dir_all(&trace_dir)
@@ -277,13 +264,13 @@ impl RunContext<'_> {
                 return self.record(|s| s.summary.runs[index].error = Some(e));
             }
         };
-        let learner = self.learner(controller, setup.inertia_bounds[index]);
+        let learner = setup.plan.learner(setup.scenario, index);
         let budget = setup.scenario.stop_rule().max_iterations.max(1);
         self.observer
             .controller_started(setup.scenario, name, budget);
         let mut last_errors: Option<ComponentErrors> = None;
         let result = learner.run(plant, u0, |report, trial, input| {
-            let error = ilc::tracking_error(&setup.reference, trial);
+            let error = ilc::tracking_error(&setup.plan.reference, trial);
             let final_measure = setup.scenario.stop_rule().measure == ilc::StopMeasure::FinalError;
             last_errors = Some(ComponentErrors::of(&error, final_measure));
             self.record_trial(index, &trace_dir, report, trial, input)
@@ -300,7 +287,7 @@ impl RunContext<'_> {
         }
         let unreachable = last_errors
             .as_ref()
-            .and_then(|e| out_of_reach(setup.scenario, &setup.reference, &setup.reach, e));
+            .and_then(|e| out_of_reach(setup.scenario, &setup.plan.reference, &setup.reach, e));
         if let Some(line) = &unreachable {
             self.observer
                 .note(&format!("{:>16} {name:<16} {line}", self.name()));
@@ -317,19 +304,6 @@ impl RunContext<'_> {
         Ok(())
     }
 
-    fn learner(&self, controller: &ControllerSetup, inertia_bound: f64) -> Learner {
-        let setup = self.setup;
-        Learner {
-            model: setup.model.clone(),
-            law: controller.law.clone(),
-            reference: setup.reference.clone(),
-            stop: setup.scenario.stop_rule(),
-            q_filter: setup.q_filter,
-            lambda: setup.scenario.lambda(),
-            inertia_bound,
-        }
-    }
-
     /// One measured trial of controller `index`: its trace, then its line in the summary.
     fn record_trial(
         &self,
@@ -341,8 +315,8 @@ impl RunContext<'_> {
     ) -> Result<()> {
         let setup = self.setup;
         let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
-        write_trace(&path, &setup.reference, trial, input)?;
-        let trial_domain = setup.controllers[index].law.gain.is_trial_domain();
+        write_trace(&path, &setup.plan.reference, trial, input)?;
+        let trial_domain = setup.plan.controllers[index].law.gain.is_trial_domain();
         let plant_is_model = self.rig.is_none() && setup.scenario.plant_is_model() && !trial_domain;
         self.record(|state| {
             let run = &mut state.summary.runs[index];
@@ -377,19 +351,19 @@ impl RunContext<'_> {
     /// The PD baseline trial.
     fn baseline(&self, gains: PdGains, plant: &mut dyn Plant) -> Result<()> {
         let setup = self.setup;
-        let controls = setup.model.controls();
+        let controls = setup.plan.model.controls();
         let trial = ilc::pd_baseline(
             plant,
-            &setup.reference,
+            &setup.plan.reference,
             controls,
             gains,
             setup.scenario.lambda(),
         );
         match trial {
             Ok((m, trial)) => {
-                let zero = vec![DVector::zeros(controls); setup.reference.len()];
+                let zero = vec![DVector::zeros(controls); setup.plan.reference.len()];
                 let path = self.out.join("traces").join("pd.csv");
-                write_trace(&path, &setup.reference, &trial, &zero)?;
+                write_trace(&path, &setup.plan.reference, &trial, &zero)?;
                 self.observer.trial(setup.scenario, "pd", &trial, &zero);
                 self.observer.note(&format!(
                     "{:>16} {:<16} RMS {:.5}  max {:.5}",
@@ -443,7 +417,7 @@ fn run_on_twin(context: &RunContext, phases: &[Vec<Job>]) -> Vec<Result<()>> {
     let joined = |job: Job, result: std::thread::Result<Result<()>>| {
         result.unwrap_or_else(|panic| {
             let (who, index) = match job {
-                Job::Learn(i) => (context.setup.controllers[i].name.as_str(), Some(i)),
+                Job::Learn(i) => (context.setup.plan.controllers[i].name.as_str(), Some(i)),
                 Job::Baseline(_) => ("pd", None),
             };
             let message = format!("the {who} run panicked: {}", panic_message(&*panic));
@@ -558,7 +532,12 @@ pub fn run_scenario(
             }
         }
         Some(target) => {
-            let session = open_session(scenario, &setup.twin, target, options.interrupt.clone());
+            let session = open_session(
+                scenario,
+                &setup.plan.twin,
+                target,
+                options.interrupt.clone(),
+            );
             let session = session.inspect_err(|e| {
                 let mut st = state
                     .lock()
@@ -592,7 +571,7 @@ fn finish(
         return Err(e);
     }
     let traces = RunTraces {
-        reference: reference_trace(&setup.reference),
+        reference: reference_trace(&setup.plan.reference),
         last: state.last_trial.as_ref().map(trial_trace),
         pd: state.pd_trial.as_ref().map(trial_trace),
     };

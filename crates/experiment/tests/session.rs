@@ -9,15 +9,7 @@ fn track() -> (Learner, TwinPlant, Vec<nalgebra::DVector<f64>>) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/track.ron");
     let scenario = load_scenario(&path).expect("the shipped Track");
     let plan = scenario.plan(Target::Twin).expect("a plan");
-    let learner = Learner {
-        model: plan.model.clone(),
-        law: plan.controllers[0].law.clone(),
-        reference: plan.reference.clone(),
-        stop: scenario.stop_rule(),
-        q_filter: plan.q_filter,
-        lambda: scenario.lambda(),
-        inertia_bound: plan.inertia_bounds[0],
-    };
+    let learner = plan.learner(&scenario, 0);
     let plant = TwinPlant {
         twin: plan.twin.clone(),
         reference: plan.trajectory.clone(),
@@ -33,7 +25,7 @@ fn track() -> (Learner, TwinPlant, Vec<nalgebra::DVector<f64>>) {
 fn trial_from_start(plant: &TwinPlant, j: usize, input: &[nalgebra::DVector<f64>]) -> TrialData {
     let twin = &plant.twin;
     let qdot0 = vec![0.0; twin.model.dof()];
-    let r = (twin.run_trial_from(j, (&twin.initial_q, &qdot0), input, None)).expect("a trial");
+    let r = (twin.run_trial_from(j, (&twin.rest_start(), &qdot0), input, None)).expect("a trial");
     trial_data(r, None)
 }
 

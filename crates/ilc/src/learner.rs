@@ -448,21 +448,16 @@ impl<'a> Session<'a> {
             iteration: j,
             source,
         };
-        let update = match last {
+        // The update, the next input and what making it realisable cost (none after the last).
+        let mut step = match last {
             true => None,
-            false => Some(
-                learner
-                    .next_update(safeguard.as_ref(), &self.input, trial)
-                    .map_err(law_error)?,
-            ),
-        };
-        let next = match &update {
-            Some(u) => Some(
-                learner
-                    .next_input(u, &self.input, trial)
-                    .map_err(law_error)?,
-            ),
-            None => None,
+            false => {
+                let update = (learner.next_update(safeguard.as_ref(), &self.input, trial))
+                    .map_err(law_error)?;
+                let (next, projection) =
+                    (learner.next_input(&update, &self.input, trial)).map_err(law_error)?;
+                Some((update, next, projection))
+            }
         };
         self.converged = converged;
         self.safeguard = safeguard;
@@ -470,20 +465,17 @@ impl<'a> Session<'a> {
             iteration: j,
             metrics,
             met: converged,
-            contraction: update.as_ref().map(|u| u.contraction),
-            plant_contraction: update.as_ref().and_then(|u| u.plant_contraction),
+            contraction: step.as_ref().map(|(u, _, _)| u.contraction),
+            plant_contraction: step.as_ref().and_then(|(u, _, _)| u.plant_contraction),
             saturated_samples: trial.saturated_samples,
             predicted_rms: self.predicted_rms,
             rejected,
             samples: trial.time.len(),
             shortfall: trial.shortfall.clone(),
-            projection: next.as_ref().and_then(|(_, p)| p.clone()),
+            projection: step.as_mut().and_then(|(_, _, p)| p.take()),
         };
         self.iterations.push(report.clone());
-        self.pending = Some(update.map(|u| {
-            let next = next.map(|(n, _)| n).unwrap_or_else(|| u.input.clone());
-            (u, next)
-        }));
+        self.pending = Some(step.map(|(u, next, _)| (u, next)));
         Ok(report)
     }
 

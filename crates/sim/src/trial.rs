@@ -296,15 +296,24 @@ impl Twin {
         feedforward: &[DVector<f64>],
         feedback: Option<&Feedback>,
     ) -> Result<TrialRecord, TrialError> {
-        let d = &self.differences;
-        let q0: Vec<f64> = (0..self.model.dof())
-            .map(|i| {
-                let q = self.initial_q.get(i).copied().unwrap_or(0.0);
-                q + d.initial_error.get(i).copied().unwrap_or(0.0)
-            })
-            .collect();
         let qdot0 = vec![0.0; self.model.dof()];
-        self.run_trial_from(iteration, (&q0, &qdot0), feedforward, feedback)
+        self.run_trial_from(
+            iteration,
+            (&self.rest_start(), &qdot0),
+            feedforward,
+            feedback,
+        )
+    }
+
+    /// Where every trial starts, at rest (plant coordinates): `initial_q` plus the
+    /// differences' `initial_error`, a missing entry 0.
+    pub fn rest_start(&self) -> Vec<f64> {
+        let e = &self.differences.initial_error;
+        (0..self.model.dof())
+            .map(|i| {
+                self.initial_q.get(i).copied().unwrap_or(0.0) + e.get(i).copied().unwrap_or(0.0)
+            })
+            .collect()
     }
 
     /// [`Twin::run_trial`] from the state `(q₀, q̇₀)` (plant coordinates; `initial_q` and
