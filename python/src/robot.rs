@@ -284,7 +284,7 @@ impl PyRobot {
         let q = self.q_arg("q", &q)?;
         let n = self.model().dof();
         self.per_state(py, &[&q], &[6, n], |model, data, s, out| {
-            dynamics::mass_matrix(model, data, s[0]);
+            dynamics::update_frames(model, data, s[0], None);
             let tip = data.tip();
             for c in 0..n {
                 for r in 0..3 {

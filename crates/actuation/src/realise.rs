@@ -214,19 +214,23 @@ impl TensionMap {
             len: m,
         };
         let mut x = [0.0; MAX_TENDONS];
+        // A tension within rounding of a limit is on it, not beyond it: a request at a corner
+        // of the realisable set (every tendon at its maximum) is delivered as it is, not sent
+        // through an active-set solve in a metric that may be ill-conditioned.
+        let rounding = 1e-12 * lo.abs().max(hi.abs()).max(1.0);
         for j in 0..m {
             let mut xj = 0.0;
             for (k, &vk) in v.iter().enumerate() {
                 xj += vk * self.p[(j, k)];
             }
-            x[j] = if xj < lo {
+            x[j] = if xj < lo - rounding {
                 active.state[j] = -1;
                 lo
-            } else if xj > hi {
+            } else if xj > hi + rounding {
                 active.state[j] = 1;
                 hi
             } else {
-                xj
+                xj.clamp(lo, hi)
             };
         }
         if active.any_held() {

@@ -1,8 +1,9 @@
 //! The full Coriolis matrix from the Christoffel symbols of `M`, and `Ṁ`, by one dual pass of
 //! the mass matrix per coordinate. For tests and analysis: the dynamics use `C q̇` directly.
 
+use crate::data::Data;
 use crate::mass_matrix::mass_matrix;
-use crate::model::{Data, Model};
+use crate::model::Model;
 use kinematics::Real;
 use nalgebra::DMatrix;
 use num_dual::Dual;

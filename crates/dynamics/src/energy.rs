@@ -1,7 +1,8 @@
 //! Kinetic, gravitational and elastic energy (J).
 
-use crate::mass_matrix::assemble_mass_matrix;
-use crate::model::{Data, Model};
+use crate::data::Data;
+use crate::model::Model;
+use crate::reference::assemble_mass_matrix;
 use kinematics::{Real, lift3};
 
 /// The three energies of the robot at `(q, q̇)` (J).

@@ -1,51 +1,16 @@
-//! `q̈ = M⁻¹ (A u + Jᵀ τ_ext − n)` (paper eq. 3 with ξ = 0), and the actuation matrix.
+//! `q̈ = M⁻¹ (A u + Jᵀ τ_ext − n)` (paper eq. 3 with ξ = 0) by the articulated-body recursion
+//! over the segments (see [`crate::recursive`]), and the actuation matrix.
 
-use crate::bias::assemble_bias;
-use crate::mass_matrix::assemble_mass_matrix;
-use crate::model::{Data, Model};
+use crate::data::Data;
+use crate::error::DynamicsError;
+use crate::model::Model;
+use crate::wrench::TipWrench;
 use kinematics::Real;
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector};
 
-/// A wrench on the last segment's tip: force (N) and moment (N·m), both in the base frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TipWrench<T: Real> {
-    /// Force at the tip origin (N, base frame).
-    pub force: Vector3<T>,
-    /// Moment (N·m, base frame).
-    pub moment: Vector3<T>,
-}
-
-/// Why forward dynamics could not be evaluated.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DynamicsError {
-    /// The input vector has the wrong length.
-    #[error("input u has {got} entries, the robot has {expected} inputs")]
-    InputLength {
-        /// Entries given.
-        got: usize,
-        /// Inputs of the robot.
-        expected: usize,
-    },
-    /// `M(q)` is not positive definite (e.g. a `Pcc` segment at θ = 0, where φ has no inertia).
-    #[error(
-        "mass matrix is singular at pivot {index} (value {pivot:e}); a Pcc segment near θ = 0 has no inertia in φ"
-    )]
-    SingularMass {
-        /// Coordinate index of the failing pivot.
-        index: usize,
-        /// Pivot value.
-        pivot: f64,
-    },
-    /// The result is not finite.
-    #[error("forward dynamics produced a non-finite acceleration at coordinate {index}")]
-    NonFinite {
-        /// Coordinate index.
-        index: usize,
-    },
-}
-
-/// Evaluates `M`, `n`, `A` and returns `q̈`; every intermediate stays in `data`.
-/// `u` has `model.inputs()` entries (empty without actuation).
+/// Returns `q̈` (into `data.acceleration`) and fills `data.actuation` with `A(q)`. `u` has
+/// `model.inputs()` entries (empty without actuation). O(N) in the segments; `M` and `n` are
+/// not formed (see [`crate::terms`] for them).
 pub fn forward_dynamics<'a, T: Real>(
     model: &Model,
     data: &'a mut Data<T>,
@@ -68,33 +33,47 @@ pub fn forward_dynamics_forced<'a, T: Real>(
     external: Option<&TipWrench<T>>,
     generalized: Option<&[T]>,
 ) -> Result<&'a DVector<T>, DynamicsError> {
-    if u.len() != model.inputs() {
-        return Err(DynamicsError::InputLength {
-            got: u.len(),
-            expected: model.inputs(),
-        });
-    }
-    model.chain.update_frames(&mut data.frames, q, Some(qdot));
-    assemble_mass_matrix(model, data);
-    assemble_bias(model, data, q, qdot);
-    fill_actuation(model, data, q);
-    let n = model.dof();
-    for r in 0..n {
+    check_inputs(model, u)?;
+    model.chain.assert_coordinates("q", q.len());
+    model.chain.assert_coordinates("q̇", qdot.len());
+    crate::recursive::articulated_body(model, data, q, qdot, u, external, generalized)?;
+    check_finite(&data.acceleration)?;
+    Ok(&data.acceleration)
+}
+
+/// `q̈` as [`forward_dynamics`] gives it (without `τ_ext`), from `M`, `n` and `A` formed by
+/// [`crate::terms`] and a Cholesky of `M`; all of them stay in `data`. For callers that need
+/// `M` at the same state anyway (the learning law, the trial-domain linearisation): one walk
+/// of the chain instead of two. O(N²) for `M` and O(n³) for its factor.
+pub fn forward_dynamics_with_terms<'a, T: Real>(
+    model: &Model,
+    data: &'a mut Data<T>,
+    q: &[T],
+    qdot: &[T],
+    u: &[T],
+) -> Result<&'a DVector<T>, DynamicsError> {
+    check_inputs(model, u)?;
+    model.chain.assert_coordinates("q", q.len());
+    model.chain.assert_coordinates("q̇", qdot.len());
+    crate::bias::terms(model, data, q, qdot);
+    input_minus_bias(data, u);
+    solve_dense(data)?;
+    Ok(&data.acceleration)
+}
+
+/// `data.force = A u − n` from `data.actuation` and `data.bias`.
+pub(crate) fn input_minus_bias<T: Real>(data: &mut Data<T>, u: &[T]) {
+    for r in 0..data.force.len() {
         let mut v = -data.bias[r];
         for (j, &uj) in u.iter().enumerate() {
             v += data.actuation[(r, j)] * uj;
         }
         data.force[r] = v;
     }
-    if let Some(xi) = generalized {
-        for (f, &x) in data.force.iter_mut().zip(xi) {
-            *f += x;
-        }
-    }
-    if let Some(w) = external {
-        let tip = &data.frames.frames()[model.tip_frame];
-        tip.add_wrench_transpose(&w.force, &w.moment, data.force.as_mut_slice());
-    }
+}
+
+/// `q̈` of `M q̈ = data.force` into `data.acceleration`, by a Cholesky of `data.mass_matrix`.
+pub(crate) fn solve_dense<T: Real>(data: &mut Data<T>) -> Result<(), DynamicsError> {
     data.factor
         .factor(&data.mass_matrix)
         .map_err(|e| DynamicsError::SingularMass {
@@ -103,26 +82,32 @@ pub fn forward_dynamics_forced<'a, T: Real>(
         })?;
     data.acceleration.copy_from(&data.force);
     data.factor.solve_in_place(&mut data.acceleration);
-    if let Some(index) = data.acceleration.iter().position(|a| !a.re().is_finite()) {
-        return Err(DynamicsError::NonFinite { index });
-    }
-    Ok(&data.acceleration)
+    check_finite(&data.acceleration)
 }
 
-/// Evaluates the frames at `q` and returns `A(q)` (n × m).
+pub(crate) fn check_inputs(model: &Model, u: &[impl Sized]) -> Result<(), DynamicsError> {
+    if u.len() != model.inputs() {
+        return Err(DynamicsError::InputLength {
+            got: u.len(),
+            expected: model.inputs(),
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_finite<T: Real>(acceleration: &DVector<T>) -> Result<(), DynamicsError> {
+    match acceleration.iter().position(|a| !a.re().is_finite()) {
+        Some(index) => Err(DynamicsError::NonFinite { index }),
+        None => Ok(()),
+    }
+}
+
+/// Returns `A(q)` (n × m).
 pub fn actuation_matrix<'a, T: Real>(
     model: &Model,
     data: &'a mut Data<T>,
     q: &[T],
 ) -> &'a DMatrix<T> {
-    model.chain.update_frames(&mut data.frames, q, None);
-    fill_actuation(model, data, q);
+    crate::recursive::actuation_only(model, data, q);
     &data.actuation
-}
-
-fn fill_actuation<T: Real>(model: &Model, data: &mut Data<T>, q: &[T]) {
-    if let Some(act) = &model.actuation {
-        let frame = model.actuation_frame.map(|f| &data.frames.frames()[f]);
-        act.matrix_into(&model.chain, q, frame, &mut data.actuation);
-    }
 }

@@ -33,21 +33,29 @@
 
 mod bias;
 mod christoffel;
+mod data;
 mod energy;
+mod error;
 mod forward_dynamics;
 mod linalg;
 mod mass_matrix;
 mod model;
+mod recursive;
+pub mod reference;
+mod workspace;
+mod wrench;
 
-pub use bias::{bias, gravity_force};
+pub use bias::{bias, gravity_force, terms};
 pub use christoffel::{coriolis_matrix, mass_matrix_gradient, mass_matrix_rate};
+pub use data::{Data, update_frames};
 pub use energy::{Energy, elastic_energy, energy, gravity_energy};
+pub use error::DynamicsError;
 pub use forward_dynamics::{
-    DynamicsError, TipWrench, actuation_matrix, forward_dynamics, forward_dynamics_forced,
+    actuation_matrix, forward_dynamics, forward_dynamics_forced, forward_dynamics_with_terms,
 };
 pub use linalg::NotPositiveDefinite;
 pub use mass_matrix::mass_matrix;
 pub use model::{
-    DEFAULT_QUADRATURE_POINTS, Data, Elasticity, MassModel, Model, ModelError, Payload,
-    SegmentModel,
+    DEFAULT_QUADRATURE_POINTS, Elasticity, MassModel, Model, ModelError, Payload, SegmentModel,
 };
+pub use wrench::TipWrench;

@@ -63,21 +63,35 @@ impl<T: Real> Cholesky<T> {
 
     /// Solves `A x = b` in place with the last factor.
     pub(crate) fn solve_in_place(&self, b: &mut DVector<T>) {
+        self.solve_slice(b.as_mut_slice());
+    }
+
+    /// [`Cholesky::solve_in_place`] on a slice.
+    pub(crate) fn solve_slice(&self, b: &mut [T]) {
+        self.solve_rows(b);
+    }
+
+    /// Solves `A X = B` in place for a right-hand side whose rows are vectors (`B`'s row `i`
+    /// is `b[i]`, e.g. a 6-vector): every column at once.
+    pub(crate) fn solve_rows<V>(&self, b: &mut [V])
+    where
+        V: Copy + std::ops::Sub<Output = V> + std::ops::Mul<T, Output = V>,
+    {
         let l = &self.lower;
         let n = b.len();
         for i in 0..n {
             let mut v = b[i];
             for k in 0..i {
-                v -= l[(i, k)] * b[k];
+                v = v - b[k] * l[(i, k)];
             }
-            b[i] = v / l[(i, i)];
+            b[i] = v * l[(i, i)].recip();
         }
         for i in (0..n).rev() {
             let mut v = b[i];
             for k in i + 1..n {
-                v -= l[(k, i)] * b[k];
+                v = v - b[k] * l[(k, i)];
             }
-            b[i] = v / l[(i, i)];
+            b[i] = v * l[(i, i)].recip();
         }
     }
 }

@@ -1,9 +1,8 @@
-//! The constant robot description (`Model`) and its reusable workspace (`Data`).
+//! The constant robot description (`Model`); its reusable workspace is [`crate::Data`].
 
-use crate::linalg::Cholesky;
 use actuation::{Actuation, ActuationError};
-use kinematics::{Chain, FramePoint, FramesData, Parametrization, Real, Segment, UnitQuadrature};
-use nalgebra::{DMatrix, DVector, Vector3};
+use kinematics::{Chain, FramePoint, Parametrization, Segment, UnitQuadrature};
+use nalgebra::{DMatrix, Vector3};
 use std::num::NonZeroUsize;
 
 /// How a segment's mass is placed (model-spec §2).
@@ -118,6 +117,48 @@ pub struct Model {
     pub(crate) tip_frame: usize,
     pub(crate) actuation_frame: Option<usize>,
     pub(crate) quadrature_points: usize,
+    /// Per segment, the arc lengths in `[0, 1)` of its bodies for the recursive algorithms
+    /// (the tip, `s = 1`, is implicit) and the bodies on them.
+    pub(crate) segment_arcs: Vec<Vec<f64>>,
+    pub(crate) segment_bodies: Vec<Vec<Body>>,
+}
+
+/// A rigid body of one segment, for the recursive algorithms: which of the segment's local
+/// points carries it (the last is the tip), its mass (kg) and body-frame inertia (kg·m²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Body {
+    pub(crate) point: usize,
+    pub(crate) mass: f64,
+    pub(crate) inertia: Vector3<f64>,
+}
+
+/// Groups the massive points by segment: arcs off the tip, and the bodies on them.
+fn bodies_by_segment(
+    segments: usize,
+    points: &[FramePoint],
+    mass: &[f64],
+    inertia: &[Vector3<f64>],
+) -> (Vec<Vec<f64>>, Vec<Vec<Body>>) {
+    let mut arcs: Vec<Vec<f64>> = vec![Vec::new(); segments];
+    for p in points {
+        if p.s != 1.0 && !arcs[p.segment].contains(&p.s) {
+            arcs[p.segment].push(p.s);
+        }
+    }
+    let mut bodies = vec![Vec::new(); segments];
+    for ((p, &mass), &inertia) in points.iter().zip(mass).zip(inertia) {
+        if mass == 0.0 && inertia == Vector3::zeros() {
+            continue;
+        }
+        let along = &arcs[p.segment];
+        let point = along.iter().position(|&s| s == p.s).unwrap_or(along.len());
+        bodies[p.segment].push(Body {
+            point,
+            mass,
+            inertia,
+        });
+    }
+    (arcs, bodies)
 }
 
 impl Model {
@@ -222,6 +263,8 @@ impl Model {
             .map(|at| massless(&mut points, &mut point_mass, &mut point_inertia, at));
 
         let (stiffness, damping) = elastic_matrices(&chain, &segments);
+        let (segment_arcs, segment_bodies) =
+            bodies_by_segment(segments.len(), &points, &point_mass, &point_inertia);
         Ok(Self {
             chain,
             segments,
@@ -236,6 +279,8 @@ impl Model {
             tip_frame,
             actuation_frame,
             quadrature_points,
+            segment_arcs,
+            segment_bodies,
         })
     }
 
@@ -373,53 +418,4 @@ fn elastic_matrices(chain: &Chain, segments: &[SegmentModel]) -> (DMatrix<f64>, 
         }
     }
     (k, d)
-}
-
-/// The mutable workspace every algorithm writes into; made once per model, reused in loops,
-/// so evaluating the dynamics allocates nothing.
-#[derive(Debug, Clone)]
-pub struct Data<T: Real> {
-    pub(crate) frames: FramesData<T>,
-    /// `M(q)` after [`crate::mass_matrix`] or [`crate::forward_dynamics`].
-    pub mass_matrix: DMatrix<T>,
-    /// `C(q, q̇) q̇`.
-    pub coriolis: DVector<T>,
-    /// `G(q)`.
-    pub gravity: DVector<T>,
-    /// The bias `n = C q̇ + G + D q̇ + K q`.
-    pub bias: DVector<T>,
-    /// `A(q)` (n × m).
-    pub actuation: DMatrix<T>,
-    /// `q̈` after [`crate::forward_dynamics`].
-    pub acceleration: DVector<T>,
-    pub(crate) body_columns: Vec<Vector3<T>>,
-    pub(crate) factor: Cholesky<T>,
-    pub(crate) force: DVector<T>,
-    pub(crate) tip_frame: usize,
-}
-
-impl<T: Real> Data<T> {
-    /// A workspace for `model`.
-    pub fn new(model: &Model) -> Self {
-        let n = model.dof();
-        let zero = T::from(0.0);
-        Self {
-            frames: model.chain.frames_data(&model.points),
-            mass_matrix: DMatrix::from_element(n, n, zero),
-            coriolis: DVector::from_element(n, zero),
-            gravity: DVector::from_element(n, zero),
-            bias: DVector::from_element(n, zero),
-            actuation: DMatrix::from_element(n, model.inputs(), zero),
-            acceleration: DVector::from_element(n, zero),
-            body_columns: vec![Vector3::zeros(); n],
-            factor: Cholesky::new(n),
-            force: DVector::from_element(n, zero),
-            tip_frame: model.tip_frame,
-        }
-    }
-
-    /// The kinematic state of the last segment's tip frame from the last evaluation.
-    pub fn tip(&self) -> &kinematics::FrameState<T> {
-        &self.frames.frames()[self.tip_frame]
-    }
 }

@@ -3,8 +3,8 @@
 
 use actuation::{Actuation, Tendons};
 use dynamics::{
-    Data, Elasticity, MassModel, Model, SegmentModel, TipWrench, bias, forward_dynamics,
-    mass_matrix,
+    Data, Elasticity, MassModel, Model, SegmentModel, TipWrench, actuation_matrix, bias,
+    forward_dynamics, gravity_force, mass_matrix,
 };
 use kinematics::{Parametrization, Segment};
 use nalgebra::Vector3;
@@ -87,6 +87,13 @@ fn forward_dynamics_loop_does_not_allocate() {
         checksum += bias(&model, &mut data, &q, &qdot)[0];
         checksum +=
             forward_dynamics(&model, &mut data, &q, &qdot, &u, Some(&hit)).expect("regular")[0];
+        checksum += actuation_matrix(&model, &mut data, &q)[(0, 0)];
+        checksum += gravity_force(&model, &mut data, &q)[0];
+        dynamics::terms(&model, &mut data, &q, &qdot);
+        checksum += data.mass_matrix[(1, 1)] + data.bias[1];
+        // The direct reference algorithms too.
+        checksum += dynamics::reference::forward_dynamics(&model, &mut data, &q, &qdot, &u, None)
+            .expect("regular")[0];
     }
     let after = ALLOCATIONS.with(Cell::get);
     assert!(checksum.is_finite());

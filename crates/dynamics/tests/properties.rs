@@ -242,6 +242,64 @@ proptest! {
     }
 
     #[test]
+    fn recursive_algorithms_equal_the_reference(
+        c in case(),
+        wrench in prop::array::uniform6(-3.0..3.0f64),
+        xi_scale in -1.0..1.0f64,
+    ) {
+        let model = &c.model;
+        let n = model.dof();
+        let (mut data, mut reference) = (Data::<f64>::new(model), Data::<f64>::new(model));
+        let m = mass_matrix(model, &mut data, &c.q).clone();
+        // Both are backward stable: a solve with M may differ by cond(M) ε between them.
+        let eigen = m.clone().symmetric_eigenvalues();
+        let condition = eigen.max() / eigen.min();
+        let close = |a: &DMatrix<f64>, b: &DMatrix<f64>, what: &str| {
+            let r = rel(a, b);
+            let solved = what.contains('̈');
+            let tolerance = if solved { 1e-12f64.max(condition * 1e-15) } else { 1e-12 };
+            prop_assert!(r < tolerance, "{what}: relative difference {r:e}, cond(M) {condition:e}\n{a}{b}");
+            Ok(())
+        };
+        close(&m, dynamics::reference::mass_matrix(model, &mut reference, &c.q), "M")?;
+        let nb = DMatrix::from_column_slice(n, 1, bias(model, &mut data, &c.q, &c.qdot).as_slice());
+        let nr = DMatrix::from_column_slice(n, 1, dynamics::reference::bias(model, &mut reference, &c.q, &c.qdot).as_slice());
+        close(&nb, &nr, "n")?;
+        let as_col = |v: &DVector<f64>| DMatrix::from_column_slice(v.len(), 1, v.as_slice());
+        close(&as_col(&data.coriolis), &as_col(&reference.coriolis), "C q̇")?;
+        close(&as_col(&data.gravity), &as_col(&reference.gravity), "G")?;
+        let g = as_col(gravity_force(model, &mut data, &c.q));
+        close(&g, &as_col(dynamics::reference::gravity_force(model, &mut reference, &c.q)), "G alone")?;
+        let a = actuation_matrix(model, &mut data, &c.q).clone();
+        close(&a, dynamics::reference::actuation_matrix(model, &mut reference, &c.q), "A")?;
+        dynamics::terms(model, &mut data, &c.q, &c.qdot);
+        close(&data.mass_matrix, &m, "M of terms")?;
+        close(&as_col(&data.bias), &nr, "n of terms")?;
+        let tip = dynamics::TipWrench {
+            force: Vector3::new(wrench[0], wrench[1], wrench[2]),
+            moment: Vector3::new(wrench[3], wrench[4], wrench[5]) * 0.1,
+        };
+        let xi: Vec<f64> = (0..n).map(|i| xi_scale * (i as f64 + 1.0).sin()).collect();
+        let fast = dynamics::forward_dynamics_forced(model, &mut data, &c.q, &c.qdot, &c.u, Some(&tip), Some(&xi));
+        let slow = dynamics::reference::forward_dynamics_forced(model, &mut reference, &c.q, &c.qdot, &c.u, Some(&tip), Some(&xi));
+        match (fast, slow) {
+            (Ok(x), Ok(y)) => close(&as_col(x), &as_col(y), "q̈")?,
+            (x, y) => prop_assert!(false, "{x:?} vs {y:?}"),
+        }
+        // Through a dual number as well: ∂q̈/∂q along a direction.
+        let (mut dual, mut dual_reference) = (Data::<Dual64>::new(model), Data::<Dual64>::new(model));
+        let qd: Vec<Dual64> = c.q.iter().enumerate().map(|(i, &x)| Dual64::new(x, (i as f64 * 0.7).cos())).collect();
+        let vd: Vec<Dual64> = c.qdot.iter().map(|&x| Dual64::from(x)).collect();
+        let ud: Vec<Dual64> = c.u.iter().map(|&x| Dual64::from(x)).collect();
+        let x = forward_dynamics(model, &mut dual, &qd, &vd, &ud, None).map(|a| a.map(|x| x.eps));
+        let y = dynamics::reference::forward_dynamics(model, &mut dual_reference, &qd, &vd, &ud, None).map(|a| a.map(|x| x.eps));
+        match (x, y) {
+            (Ok(x), Ok(y)) => close(&as_col(&x), &as_col(&y), "∂q̈")?,
+            (x, y) => prop_assert!(false, "{x:?} vs {y:?}"),
+        }
+    }
+
+    #[test]
     fn power_balance_of_forward_dynamics(c in case()) {
         // Along the motion q̈ = FD(q, q̇, u): dE/dt = q̇ᵀ (A u − D q̇), E = T + U_g + U_e.
         let model = &c.model;
@@ -423,4 +481,101 @@ fn elastic(kappa: f64, kappa_phi: f64, kappa_dl: f64, d: f64, d_phi: f64, d_dl: 
         d_phi,
         d_dl,
     }
+}
+
+/// A long mixed chain (12 segments: Pcc, ΔPCC, Poly, tip masses, payloads mid-segment and at a
+/// tip, tendons ending mid-chain): the recursive algorithms equal the reference, and their
+/// q̈ solves the reference's `M q̈ = f` to round-off.
+#[test]
+fn recursive_algorithms_equal_the_reference_on_a_long_mixed_chain() {
+    let kinds = [
+        (Parametrization::Pcc, MassModel::Distributed),
+        (
+            Parametrization::DeltaPcc { d_delta: 1.0 },
+            MassModel::Distributed,
+        ),
+        (Parametrization::Poly { order: 1 }, MassModel::Distributed),
+        (Parametrization::DeltaPcc { d_delta: 0.7 }, MassModel::Tip),
+    ];
+    let segments: Vec<SegmentModel> = (0..12)
+        .map(|i| {
+            let (p, mass_model) = kinds[i % kinds.len()];
+            SegmentModel {
+                segment: Segment::new(p, 0.05 + 0.01 * (i % 3) as f64),
+                mass_model,
+                mass: 0.05 + 0.01 * i as f64,
+                inertia: Vector3::new(2e-4, 3e-4, 1e-5),
+                elasticity: elastic(10.0, 8.0, 1500.0, 3.0, 2.0, 15.0),
+            }
+        })
+        .collect();
+    let payloads = vec![
+        Payload {
+            mass: 0.1,
+            segment: 3,
+            s: 0.5,
+        },
+        Payload {
+            mass: 0.2,
+            segment: 11,
+            s: 1.0,
+        },
+    ];
+    let model = Model::new(
+        segments,
+        payloads,
+        Vector3::new(1.0, -2.0, -9.5),
+        Some(Actuation::TipTendons(Tendons::evenly_spaced(4, 0.02, 7))),
+        8,
+    )
+    .expect("valid chain");
+    let n = model.dof();
+    let mut q = Vec::with_capacity(n);
+    for (i, seg) in model.chain().segments().iter().enumerate() {
+        let k = seg.dof();
+        for c in 0..k {
+            let phase = (3 * i + c) as f64;
+            q.push(match seg.parametrization() {
+                _ if c + 1 == k => 0.004 * phase.cos(),
+                Parametrization::Pcc if c == 1 => 0.4 + 0.3 * phase.sin().abs(),
+                Parametrization::Poly { .. } if c == 1 => 0.5 + 0.2 * phase.sin().abs(),
+                _ => 0.6 * phase.sin(),
+            });
+        }
+    }
+    let qdot: Vec<f64> = (0..n).map(|i| 0.8 * (0.3 * i as f64).cos()).collect();
+    let u = [1.0, 0.5, 2.0, 0.2];
+    let (mut fast, mut slow) = (Data::<f64>::new(&model), Data::<f64>::new(&model));
+    let m = mass_matrix(&model, &mut fast, &q).clone();
+    assert!(rel(&m, dynamics::reference::mass_matrix(&model, &mut slow, &q)) < 1e-12);
+    let nb = bias(&model, &mut fast, &q, &qdot).clone();
+    let nr = dynamics::reference::bias(&model, &mut slow, &q, &qdot).clone();
+    assert!((&nb - &nr).amax() / nr.amax() < 1e-12, "{nb} {nr}");
+    let a = actuation_matrix(&model, &mut fast, &q).clone();
+    assert!(
+        rel(
+            &a,
+            dynamics::reference::actuation_matrix(&model, &mut slow, &q)
+        ) < 1e-12
+    );
+    let tip = dynamics::TipWrench {
+        force: Vector3::new(0.3, -0.1, 0.5),
+        moment: Vector3::new(0.01, 0.02, -0.01),
+    };
+    let x = forward_dynamics(&model, &mut fast, &q, &qdot, &u, Some(&tip))
+        .expect("regular")
+        .clone();
+    let y = dynamics::reference::forward_dynamics(&model, &mut slow, &q, &qdot, &u, Some(&tip))
+        .expect("regular")
+        .clone();
+    let f = &slow.mass_matrix * &y;
+    let residual = (&slow.mass_matrix * &x - &f).amax() / f.amax();
+    assert!(residual < 1e-12, "residual {residual:e}");
+    let eigen = slow.mass_matrix.clone().symmetric_eigenvalues();
+    let condition = eigen.max() / eigen.min();
+    let e = (&x - &y).amax() / y.amax();
+    assert!(
+        e < 1e-12f64.max(condition * 1e-15),
+        "q̈ differs by {e:e}, cond(M) {condition:e}"
+    );
 }

@@ -152,6 +152,7 @@ pub fn evaluate(
     let m = mass_matrix(model, &mut data, q).clone();
     let bias_vec = bias(model, &mut data, q, qdot).clone();
     let (c_qdot, g) = (data.coriolis.clone(), data.gravity.clone());
+    dynamics::update_frames(model, &mut data, q, None);
     let tip = data.tip();
     let tip_position = tip.pose.position.iter().copied().collect();
     let tip_rotation = (0..3)

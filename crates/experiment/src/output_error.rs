@@ -305,13 +305,13 @@ fn jacobian_one(
     let mut f = Vec::with_capacity(len);
     for k in 0..len {
         let u = input(k);
-        let a = forward_dynamics(
+        // M is needed too: both from one walk of the chain.
+        let a = dynamics::forward_dynamics_with_terms(
             model,
             &mut data,
             q[k].as_slice(),
             qdot[k].as_slice(),
             u.as_slice(),
-            None,
         )
         .map_err(|e| anyhow!("t = {:.3} s: {e}", k as f64 * dt))?
         .clone();

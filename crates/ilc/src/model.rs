@@ -8,7 +8,7 @@ use crate::inverse::{desired_path, pinv};
 use crate::plant::TrialData;
 use crate::reference::Reference;
 use crate::trial_domain::{InputHold, TrialLinearisation, discretise};
-use dynamics::{Data, DynamicsError, Model, forward_dynamics};
+use dynamics::{Data, DynamicsError, Model, forward_dynamics_with_terms};
 use kinematics::{OutputMap, Parametrization};
 use nalgebra::{DMatrix, DVector};
 use num_dual::Dual64;
@@ -124,7 +124,7 @@ impl LearningModel {
         let floored = self.away_from_singularity(q);
         let q = floored.as_slice();
         let offset: Vec<f64> = self.input_offset.iter().copied().collect();
-        let free_acceleration = forward_dynamics(&self.model, data, q, qdot, &offset, None)
+        let free_acceleration = forward_dynamics_with_terms(&self.model, data, q, qdot, &offset)
             .map_err(|source| LawError::Dynamics {
                 sample,
                 time,
@@ -335,14 +335,7 @@ impl LearningModel {
             }
             // G exactly at every sample (interpolating it costs 0.3 % of a step's effect on
             // 2PCC, against second-order agreement this way: tests/norm_optimal.rs).
-            let g = self.input_jacobian(
-                &mut data,
-                &q,
-                trial.qdot[k].as_slice(),
-                &input[k],
-                k,
-                time[k],
-            )?;
+            let g = self.input_jacobian(&mut data, &q, trial.qdot[k].as_slice(), &input[k], k)?;
             let current = match window.take() {
                 Some(w) if k <= w.b => w,
                 previous => self.next_knots(previous, last, &mut dual, trial, input, time)?,
@@ -390,17 +383,10 @@ impl LearningModel {
         qdot: &[f64],
         v: &DVector<f64>,
         sample: usize,
-        time: f64,
     ) -> Result<DMatrix<f64>, LawError> {
         let (n, p) = (self.model.dof(), self.controls());
-        let (tensions, du_dv) = self.actuator_inputs(v);
-        forward_dynamics(&self.model, data, q, qdot, tensions.as_slice(), None).map_err(
-            |source| LawError::Dynamics {
-                sample,
-                time,
-                source,
-            },
-        )?;
+        let (_, du_dv) = self.actuator_inputs(v);
+        dynamics::terms(&self.model, data, q, qdot);
         let chol = data
             .mass_matrix
             .clone()
@@ -440,7 +426,7 @@ impl LearningModel {
                 .enumerate()
                 .map(|(i, &x)| Dual64::new(x, if i == d { 1.0 } else { 0.0 }))
                 .collect();
-            let qddot = forward_dynamics(model, dual, &seeded, &qdot_dual, &u, None).map_err(
+            let qddot = forward_dynamics_with_terms(model, dual, &seeded, &qdot_dual, &u).map_err(
                 |source: DynamicsError| LawError::Dynamics {
                     sample: k,
                     time,

@@ -143,6 +143,7 @@ impl Chain {
             tips,
             by_segment,
             scratch,
+            locals,
             base,
             arcs,
             ..
@@ -153,14 +154,15 @@ impl Chain {
             let qdi = qdot.map(|v| &v[range.clone()]);
             // Every point of the segment from one shape per pass; the tip (s = 1) comes last.
             let along = &arcs[i];
-            scratch.evaluate_segment(seg, qi, qdi, along);
+            let points = &mut locals[..along.len()];
+            scratch.evaluate_segment(seg, qi, qdi, along, points);
             let base_ref = if i == 0 { &*base } else { &tips[i - 1] };
-            for (local, &f) in scratch.points[..along.len() - 1].iter().zip(&by_segment[i]) {
+            for (local, &f) in points[..along.len() - 1].iter().zip(&by_segment[i]) {
                 local.compose(base_ref, range.start, seg.dof(), &mut frames[f]);
             }
             let (done, rest) = tips.split_at_mut(i);
             let base_ref: &FrameState<T> = if i == 0 { base } else { &done[i - 1] };
-            scratch.points[along.len() - 1].compose(base_ref, range.start, seg.dof(), &mut rest[0]);
+            points[along.len() - 1].compose(base_ref, range.start, seg.dof(), &mut rest[0]);
             // Frames at the tip are the tip frame: copied, not evaluated twice.
             for &f in &by_segment[i][along.len() - 1..] {
                 frames[f].copy_from(&rest[0]);
@@ -201,7 +203,8 @@ pub struct FrameState<T: Real> {
 }
 
 impl<T: Real> FrameState<T> {
-    fn fixed(dof: usize) -> Self {
+    /// The robot base's state: at the origin, at rest, with `dof` zero Jacobian columns.
+    pub fn at_base(dof: usize) -> Self {
         let z = Vector3::zeros();
         Self {
             pose: Pose::identity(),
@@ -246,6 +249,7 @@ pub struct FramesData<T: Real> {
     by_segment: Vec<Vec<usize>>,
     points: Vec<FramePoint>,
     scratch: LocalScratch<T>,
+    locals: Vec<LocalPoint<T>>,
     /// The robot base: fixed, at the origin.
     base: FrameState<T>,
     /// Per segment, the arc lengths evaluated: off-tip frames, then 1.
@@ -282,12 +286,13 @@ impl<T: Real> FramesData<T> {
         let max_local = chain.segments.iter().map(Segment::dof).max().unwrap_or(0);
         let max_points = arcs.iter().map(Vec::len).max().unwrap_or(0);
         Self {
-            frames: vec![FrameState::fixed(chain.dof); points.len()],
-            tips: vec![FrameState::fixed(chain.dof); nseg],
+            frames: vec![FrameState::at_base(chain.dof); points.len()],
+            tips: vec![FrameState::at_base(chain.dof); nseg],
             by_segment,
             points: points.to_vec(),
-            scratch: LocalScratch::new(max_local, max_points),
-            base: FrameState::fixed(chain.dof),
+            scratch: LocalScratch::new(max_local),
+            locals: vec![LocalPoint::new(max_local); max_points],
+            base: FrameState::at_base(chain.dof),
             arcs,
         }
     }
@@ -308,35 +313,35 @@ impl<T: Real> FramesData<T> {
     }
 }
 
-/// Local (segment-frame) state at one point: pose, derivatives along each local coordinate,
-/// and the motion along `q̇_i` (relative to the segment's base frame).
+/// One point of a segment in the segment's base frame (the previous segment's tip frame):
+/// pose, derivatives along the segment's own coordinates, and, when `q̇` was given, the motion
+/// along `q̇_i` relative to that frame. Recursive algorithms move these through the chain.
 #[derive(Debug, Clone)]
-struct LocalPoint<T: Real> {
-    rotation: Matrix3<T>,
-    position: Vector3<T>,
-    dp: Vec<Vector3<T>>,
-    domega: Vec<Vector3<T>>,
-    with_velocity: bool,
-    velocity: Vector3<T>,
-    omega: Vector3<T>,
-    acceleration: Vector3<T>,
-    angular_acceleration: Vector3<T>,
+pub struct LocalPoint<T: Real> {
+    /// Orientation of the point's frame in the segment's base frame.
+    pub rotation: Matrix3<T>,
+    /// Position (m, segment base frame).
+    pub position: Vector3<T>,
+    /// `∂p/∂q_i,k`, one per local coordinate (m per unit).
+    pub dp: Vec<Vector3<T>>,
+    /// Angular Jacobian columns (rad per unit, segment base frame).
+    pub domega: Vec<Vector3<T>>,
+    /// Whether the motion fields below were evaluated.
+    pub with_velocity: bool,
+    /// `Σ_k ∂p/∂q_k q̇_k` (m/s).
+    pub velocity: Vector3<T>,
+    /// Relative angular velocity (rad/s).
+    pub omega: Vector3<T>,
+    /// `d/dt(∂p/∂q) q̇` at `q̈ = 0` (m/s²).
+    pub acceleration: Vector3<T>,
+    /// Relative angular acceleration at `q̈ = 0` (rad/s²).
+    pub angular_acceleration: Vector3<T>,
 }
 
-/// Local derivatives of all points of one segment: one multi-direction dual pass (one `Dual`
-/// pass per direction for segments of more than 6 coordinates) and one second-order `Dual2`
-/// pass along `q̇_i`, each evaluating the segment's shape once.
-#[derive(Debug, Clone)]
-struct LocalScratch<T: Real> {
-    dual: Vec<Dual<T>>,
-    dual2: Vec<Dual2<T>>,
-    points: Vec<LocalPoint<T>>,
-}
-
-impl<T: Real> LocalScratch<T> {
-    fn new(max_local: usize, max_points: usize) -> Self {
+impl<T: Real> LocalPoint<T> {
+    fn new(max_local: usize) -> Self {
         let z = Vector3::zeros();
-        let point = LocalPoint {
+        Self {
             rotation: Matrix3::identity(),
             position: z,
             dp: vec![z; max_local],
@@ -346,23 +351,127 @@ impl<T: Real> LocalScratch<T> {
             omega: z,
             acceleration: z,
             angular_acceleration: z,
-        };
-        Self {
-            dual: vec![Dual::from_re(T::from(0.0)); max_local],
-            dual2: vec![Dual2::from_re(T::from(0.0)); max_local],
-            points: vec![point; max_points],
+        }
+    }
+}
+
+/// Workspace of [`Chain::update_local_frames`]: per segment, its points at chosen arc lengths
+/// (the last one the tip, `s = 1`) in that segment's base frame.
+#[derive(Debug, Clone)]
+pub struct LocalFramesData<T: Real> {
+    arcs: Vec<Vec<f64>>,
+    points: Vec<Vec<LocalPoint<T>>>,
+    scratch: LocalScratch<T>,
+}
+
+impl<T: Real> LocalFramesData<T> {
+    /// Segment `i`'s points, in the order of its arcs; the last is its tip.
+    pub fn segment(&self, i: usize) -> &[LocalPoint<T>] {
+        &self.points[i]
+    }
+
+    /// Segment `i`'s arc lengths (the last is 1).
+    pub fn arcs(&self, i: usize) -> &[f64] {
+        &self.arcs[i]
+    }
+}
+
+impl Chain {
+    /// A workspace for [`Chain::update_local_frames`]: `arcs[i]` lists segment `i`'s arc
+    /// lengths in `[0, 1)`; its tip (`s = 1`) is appended as the last point.
+    ///
+    /// # Panics
+    /// If `arcs` does not have one entry per segment or an arc length is outside `[0, 1)`.
+    pub fn local_frames_data<T: Real>(&self, arcs: &[Vec<f64>]) -> LocalFramesData<T> {
+        assert_eq!(arcs.len(), self.segments.len(), "one arc list per segment");
+        let max_local = self.segments.iter().map(Segment::dof).max().unwrap_or(0);
+        let arcs: Vec<Vec<f64>> = arcs
+            .iter()
+            .map(|a| {
+                assert!(
+                    a.iter().all(|s| (0.0..1.0).contains(s)),
+                    "arc lengths must be in [0, 1)"
+                );
+                a.iter().copied().chain([1.0]).collect()
+            })
+            .collect();
+        let points = arcs
+            .iter()
+            .map(|a| vec![LocalPoint::new(max_local); a.len()])
+            .collect();
+        LocalFramesData {
+            arcs,
+            points,
+            scratch: LocalScratch::new(max_local),
         }
     }
 
-    fn evaluate_segment(&mut self, seg: &Segment, q: &[T], qdot: Option<&[T]>, along: &[f64]) {
-        match q.len() {
-            3 => self.jacobian_in_one_pass::<3>(seg, q, along),
-            4 => self.jacobian_in_one_pass::<4>(seg, q, along),
-            5 => self.jacobian_in_one_pass::<5>(seg, q, along),
-            6 => self.jacobian_in_one_pass::<6>(seg, q, along),
-            _ => self.jacobian_by_directions(seg, q, along),
+    /// Evaluates every segment's points in its own base frame: O(points), no chain products,
+    /// no allocation. With `q̇` also their motion relative to that frame.
+    ///
+    /// # Panics
+    /// If `q` (or `q̇`) does not have `dof()` entries, or `data` was made for another chain.
+    pub fn update_local_frames<T: Real>(
+        &self,
+        data: &mut LocalFramesData<T>,
+        q: &[T],
+        qdot: Option<&[T]>,
+    ) {
+        self.assert_coordinates("q", q.len());
+        if let Some(v) = qdot {
+            self.assert_coordinates("q̇", v.len());
         }
-        let points = &mut self.points[..along.len()];
+        assert_eq!(
+            data.arcs.len(),
+            self.segments.len(),
+            "local frames data made for another chain"
+        );
+        for (i, seg) in self.segments.iter().enumerate() {
+            let range = self.coordinates(i);
+            data.scratch.evaluate_segment(
+                seg,
+                &q[range.clone()],
+                qdot.map(|v| &v[range]),
+                &data.arcs[i],
+                &mut data.points[i],
+            );
+        }
+    }
+}
+
+/// Local derivatives of all points of one segment: one multi-direction dual pass (one `Dual`
+/// pass per direction for segments of more than 6 coordinates) and one second-order `Dual2`
+/// pass along `q̇_i`, each evaluating the segment's shape once.
+#[derive(Debug, Clone)]
+struct LocalScratch<T: Real> {
+    dual: Vec<Dual<T>>,
+    dual2: Vec<Dual2<T>>,
+}
+
+impl<T: Real> LocalScratch<T> {
+    fn new(max_local: usize) -> Self {
+        Self {
+            dual: vec![Dual::from_re(T::from(0.0)); max_local],
+            dual2: vec![Dual2::from_re(T::from(0.0)); max_local],
+        }
+    }
+
+    /// Fills `points` (one per entry of `along`).
+    fn evaluate_segment(
+        &mut self,
+        seg: &Segment,
+        q: &[T],
+        qdot: Option<&[T]>,
+        along: &[f64],
+        points: &mut [LocalPoint<T>],
+    ) {
+        match q.len() {
+            3 => jacobian_in_one_pass::<3, T>(seg, q, along, points),
+            4 => jacobian_in_one_pass::<4, T>(seg, q, along, points),
+            5 => jacobian_in_one_pass::<5, T>(seg, q, along, points),
+            6 => jacobian_in_one_pass::<6, T>(seg, q, along, points),
+            _ => self.jacobian_by_directions(seg, q, along, points),
+        }
         match qdot {
             Some(qd) => {
                 for ((d, &x), &v) in self.dual2.iter_mut().zip(q).zip(qd) {
@@ -385,19 +494,25 @@ impl<T: Real> LocalScratch<T> {
         }
     }
 
-    fn jacobian_by_directions(&mut self, seg: &Segment, q: &[T], along: &[f64]) {
+    fn jacobian_by_directions(
+        &mut self,
+        seg: &Segment,
+        q: &[T],
+        along: &[f64],
+        points: &mut [LocalPoint<T>],
+    ) {
         let n = q.len();
         for (d, &x) in self.dual.iter_mut().zip(q) {
             *d = Dual::from_re(x);
         }
-        for (point, &s) in self.points.iter_mut().zip(along) {
+        for (point, &s) in points.iter_mut().zip(along) {
             let pose = seg.local_pose(q, s);
             (point.rotation, point.position) = (pose.rotation, pose.position);
         }
         for k in 0..n {
             self.dual[k].eps = T::from(1.0);
             let shape = seg.shape(&self.dual[..n]);
-            for (point, &s) in self.points.iter_mut().zip(along) {
+            for (point, &s) in points.iter_mut().zip(along) {
                 let pose = shape.pose_at(s);
                 point.dp[k] = pose.position.map(|x| x.eps);
                 point.domega[k] =
@@ -406,24 +521,29 @@ impl<T: Real> LocalScratch<T> {
             self.dual[k].eps = T::from(0.0);
         }
     }
+}
 
-    fn jacobian_in_one_pass<const N: usize>(&mut self, seg: &Segment, q: &[T], along: &[f64]) {
-        let seeded: [DualVec<T, Const<N>>; N] = std::array::from_fn(|j| {
-            DualVec::new(q[j], Derivative::derivative_generic(Const::<N>, U1, j))
-        });
-        let shape = seg.shape(&seeded);
-        let grad = |x: &DualVec<T, Const<N>>| x.eps.unwrap_generic(Const::<N>, U1);
-        for (point, &s) in self.points.iter_mut().zip(along) {
-            let pose = shape.pose_at(s);
-            point.rotation = pose.rotation.map(|x| x.re);
-            point.position = pose.position.map(|x| x.re);
-            let dp: [_; 3] = std::array::from_fn(|r| grad(&pose.position[r]));
-            let dr: [_; 9] = std::array::from_fn(|i| grad(&pose.rotation[i]));
-            for k in 0..N {
-                point.dp[k] = Vector3::new(dp[0][k], dp[1][k], dp[2][k]);
-                let drk = Matrix3::from_fn(|r, c| dr[r + 3 * c][k]);
-                point.domega[k] = angular_from_rotation_rate(&drk, &point.rotation);
-            }
+fn jacobian_in_one_pass<const N: usize, T: Real>(
+    seg: &Segment,
+    q: &[T],
+    along: &[f64],
+    points: &mut [LocalPoint<T>],
+) {
+    let seeded: [DualVec<T, Const<N>>; N] = std::array::from_fn(|j| {
+        DualVec::new(q[j], Derivative::derivative_generic(Const::<N>, U1, j))
+    });
+    let shape = seg.shape(&seeded);
+    let grad = |x: &DualVec<T, Const<N>>| x.eps.unwrap_generic(Const::<N>, U1);
+    for (point, &s) in points.iter_mut().zip(along) {
+        let pose = shape.pose_at(s);
+        point.rotation = pose.rotation.map(|x| x.re);
+        point.position = pose.position.map(|x| x.re);
+        let dp: [_; 3] = std::array::from_fn(|r| grad(&pose.position[r]));
+        let dr: [_; 9] = std::array::from_fn(|i| grad(&pose.rotation[i]));
+        for k in 0..N {
+            point.dp[k] = Vector3::new(dp[0][k], dp[1][k], dp[2][k]);
+            let drk = Matrix3::from_fn(|r, c| dr[r + 3 * c][k]);
+            point.domega[k] = angular_from_rotation_rate(&drk, &point.rotation);
         }
     }
 }

@@ -40,7 +40,7 @@ mod quadrature;
 mod scalar;
 mod segment;
 
-pub use chain::{Chain, FramePoint, FrameState, FramesData};
+pub use chain::{Chain, FramePoint, FrameState, FramesData, LocalFramesData, LocalPoint};
 pub use coordinates::{CoordinateMap, CoordinateMapError, STRAIGHT_BEND};
 pub use inverse::{ELONGATION_LIMIT, Unreached};
 pub use output::{BendFlip, Component, OutputMap, common_unit};

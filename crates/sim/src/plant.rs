@@ -346,7 +346,6 @@ impl Twin {
     /// recorded sample (away from saturation): what decides whether the learning contracts.
     pub fn input_gains(&self, record: &crate::TrialRecord) -> Result<Vec<DMatrix<f64>>, String> {
         let m = self.model.inputs();
-        let offset = self.inputs.offset(m);
         let du_dv = self.inputs.gain(m);
         let mut data = dynamics::Data::<f64>::new(&self.model);
         let mut gains = Vec::with_capacity(record.time.len());
@@ -355,8 +354,7 @@ impl Twin {
                 record.plant_q[k].as_slice(),
                 record.plant_qdot[k].as_slice(),
             );
-            dynamics::forward_dynamics(&self.model, &mut data, q, qdot, &offset, None)
-                .map_err(|e| format!("t = {:.3} s: {e}", record.time[k]))?;
+            dynamics::terms(&self.model, &mut data, q, qdot);
             let chol = data.mass_matrix.clone().cholesky().ok_or_else(|| {
                 format!(
                     "t = {:.3} s: the plant's mass matrix is singular",
