@@ -214,26 +214,29 @@ impl TensionMap {
             len: m,
         };
         let mut x = [0.0; MAX_TENDONS];
-        // A tension within rounding of a limit is on it, not beyond it: a request at a corner
-        // of the realisable set (every tendon at its maximum) is delivered as it is, not sent
-        // through an active-set solve in a metric that may be ill-conditioned.
+        // A request whose tensions pass a limit by no more than rounding is delivered by the
+        // clamped tensions as it is (the held ones still reported): sent through the
+        // active-set solve, a request at a corner of the realisable set (every tendon at its
+        // maximum) could come back 1e-6 inside it in an ill-conditioned metric.
         let rounding = 1e-12 * lo.abs().max(hi.abs()).max(1.0);
+        let mut beyond = false;
         for j in 0..m {
             let mut xj = 0.0;
             for (k, &vk) in v.iter().enumerate() {
                 xj += vk * self.p[(j, k)];
             }
-            x[j] = if xj < lo - rounding {
+            beyond |= xj < lo - rounding || xj > hi + rounding;
+            x[j] = if xj < lo {
                 active.state[j] = -1;
                 lo
-            } else if xj > hi + rounding {
+            } else if xj > hi {
                 active.state[j] = 1;
                 hi
             } else {
-                xj.clamp(lo, hi)
+                xj
             };
         }
-        if active.any_held() {
+        if beyond {
             self.active_set_iterations(&request, metric, metric_inv, lo, hi, &mut x, &mut active);
         }
         for j in 0..m {

@@ -10,17 +10,19 @@ use nalgebra::{DMatrix, DVector, Vector3};
 #[derive(Debug, Clone)]
 pub struct Data<T: Real> {
     pub(crate) frames: FramesData<T>,
-    /// `M(q)` after [`crate::mass_matrix`] or [`crate::forward_dynamics`].
+    /// `M(q)` after [`crate::mass_matrix`], [`crate::terms`] or
+    /// [`crate::forward_dynamics_with_terms`] ([`crate::forward_dynamics`] does not form it).
     pub mass_matrix: DMatrix<T>,
-    /// `C(q, q̇) q̇`.
+    /// `C(q, q̇) q̇` after [`crate::bias`] or [`crate::terms`].
     pub coriolis: DVector<T>,
-    /// `G(q)`.
+    /// `G(q)` after [`crate::bias`], [`crate::gravity_force`] or [`crate::terms`].
     pub gravity: DVector<T>,
-    /// The bias `n = C q̇ + G + D q̇ + K q`.
+    /// The bias `n = C q̇ + G + D q̇ + K q` after [`crate::bias`] or [`crate::terms`].
     pub bias: DVector<T>,
-    /// `A(q)` (n × m).
+    /// `A(q)` (n × m) after [`crate::actuation_matrix`], [`crate::terms`] or either forward
+    /// dynamics.
     pub actuation: DMatrix<T>,
-    /// `q̈` after [`crate::forward_dynamics`].
+    /// `q̈` after [`crate::forward_dynamics`] or [`crate::forward_dynamics_with_terms`].
     pub acceleration: DVector<T>,
     pub(crate) body_columns: Vec<Vector3<T>>,
     pub(crate) factor: Cholesky<T>,

@@ -6,6 +6,10 @@
 //! what it computes. All derivatives by forward-mode autodiff (num-dual); every function is
 //! generic over the scalar, so the dynamics themselves can be differentiated.
 //!
+//! The algorithms recurse over the segments (articulated body for `q̈`, O(N); composite rigid
+//! body for `M`, O(N²); Newton–Euler for `n`, O(N)); [`reference`] keeps the direct O(N³)
+//! evaluation of the definitions that they are tested against.
+//!
 //! ```
 //! use dynamics::{Data, Elasticity, MassModel, Model, SegmentModel, forward_dynamics, mass_matrix};
 //! use kinematics::{Parametrization, Segment};
