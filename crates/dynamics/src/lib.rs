@@ -7,7 +7,7 @@
 //! generic over the scalar, so the dynamics themselves can be differentiated.
 //!
 //! The algorithms recurse over the segments (articulated body for `q̈`, O(N); composite rigid
-//! body for `M`, O(N²); Newton–Euler for `n`, O(N)); [`reference`] keeps the direct O(N³)
+//! body for `M`, O(N²); Newton–Euler for `n`, O(N)); [`mod@reference`] keeps the direct O(N³)
 //! evaluation of the definitions that they are tested against.
 //!
 //! ```

@@ -101,7 +101,7 @@ pub enum ModelError {
 pub const DEFAULT_QUADRATURE_POINTS: usize = 8;
 
 /// A constant robot: geometry, masses, stiffness, gravity and actuation. Algorithms take it
-/// with a [`Data`] workspace (Pinocchio's Model/Data split).
+/// with a [`crate::Data`] workspace (Pinocchio's Model/Data split).
 #[derive(Debug, Clone)]
 pub struct Model {
     pub(crate) chain: Chain,
