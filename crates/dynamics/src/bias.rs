@@ -33,18 +33,7 @@ pub fn terms<T: Real>(model: &Model, data: &mut Data<T>, q: &[T], qdot: &[T]) {
 
 /// `n = C q̇ + G + D q̇ + K q` from `data.coriolis` and `data.gravity`.
 pub(crate) fn add_elastic<T: Real>(model: &Model, data: &mut Data<T>, q: &[T], qdot: &[T]) {
-    let n = q.len();
-    for r in 0..n {
-        let mut elastic = T::from(0.0);
-        for c in 0..n {
-            let (k, d) = (model.stiffness[(r, c)], model.damping[(r, c)]);
-            if k != 0.0 {
-                elastic += q[c] * T::from(k);
-            }
-            if d != 0.0 {
-                elastic += qdot[c] * T::from(d);
-            }
-        }
-        data.bias[r] = data.coriolis[r] + data.gravity[r] + elastic;
+    for r in 0..q.len() {
+        data.bias[r] = data.coriolis[r] + data.gravity[r] + model.elastic_force(q, qdot, r);
     }
 }

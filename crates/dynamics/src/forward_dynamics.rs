@@ -34,8 +34,6 @@ pub fn forward_dynamics_forced<'a, T: Real>(
     generalized: Option<&[T]>,
 ) -> Result<&'a DVector<T>, DynamicsError> {
     check_inputs(model, u)?;
-    model.chain.assert_coordinates("q", q.len());
-    model.chain.assert_coordinates("q̇", qdot.len());
     crate::recursive::articulated_body(model, data, q, qdot, u, external, generalized)?;
     check_finite(&data.acceleration)?;
     Ok(&data.acceleration)
@@ -53,8 +51,6 @@ pub fn forward_dynamics_with_terms<'a, T: Real>(
     u: &[T],
 ) -> Result<&'a DVector<T>, DynamicsError> {
     check_inputs(model, u)?;
-    model.chain.assert_coordinates("q", q.len());
-    model.chain.assert_coordinates("q̇", qdot.len());
     crate::bias::terms(model, data, q, qdot);
     input_minus_bias(data, u);
     solve_dense(data)?;

@@ -1,7 +1,7 @@
 //! The constant robot description (`Model`); its reusable workspace is [`crate::Data`].
 
 use actuation::{Actuation, ActuationError};
-use kinematics::{Chain, FramePoint, Parametrization, Segment, UnitQuadrature};
+use kinematics::{Chain, FramePoint, Parametrization, Real, Segment, UnitQuadrature};
 use nalgebra::{DMatrix, Vector3};
 use std::num::NonZeroUsize;
 
@@ -121,6 +121,8 @@ pub struct Model {
     /// (the tip, `s = 1`, is implicit) and the bodies on them.
     pub(crate) segment_arcs: Vec<Vec<f64>>,
     pub(crate) segment_bodies: Vec<Vec<Body>>,
+    /// The segment each coordinate belongs to.
+    pub(crate) coordinate_segment: Vec<usize>,
 }
 
 /// A rigid body of one segment, for the recursive algorithms: which of the segment's local
@@ -263,6 +265,9 @@ impl Model {
             .map(|at| massless(&mut points, &mut point_mass, &mut point_inertia, at));
 
         let (stiffness, damping) = elastic_matrices(&chain, &segments);
+        let coordinate_segment = (0..chain.segments().len())
+            .flat_map(|i| chain.coordinates(i).map(move |_| i))
+            .collect();
         let (segment_arcs, segment_bodies) =
             bodies_by_segment(segments.len(), &points, &point_mass, &point_inertia);
         Ok(Self {
@@ -281,6 +286,7 @@ impl Model {
             quadrature_points,
             segment_arcs,
             segment_bodies,
+            coordinate_segment,
         })
     }
 
@@ -332,6 +338,23 @@ impl Model {
     /// Gauss–Legendre points per distributed segment.
     pub fn quadrature_points(&self) -> usize {
         self.quadrature_points
+    }
+
+    /// Row `r` of `K q + D q̇` (N·m or N); both are block diagonal, so only `r`'s segment
+    /// block is read.
+    pub(crate) fn elastic_force<T: Real>(&self, q: &[T], qdot: &[T], r: usize) -> T {
+        let block = self.chain.coordinates(self.coordinate_segment[r]);
+        let mut force = T::from(0.0);
+        for c in block {
+            let (k, d) = (self.stiffness[(r, c)], self.damping[(r, c)]);
+            if k != 0.0 {
+                force += q[c] * T::from(k);
+            }
+            if d != 0.0 {
+                force += qdot[c] * T::from(d);
+            }
+        }
+        force
     }
 
     /// The same robot with other payloads (e.g. a true plant carrying an unmodelled load).

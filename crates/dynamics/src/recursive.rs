@@ -104,13 +104,7 @@ fn evaluate_segments<T: Real>(
         }
         let omega = seg.omega;
         if qdot.is_some() {
-            let r = tip.position;
-            seg.tip_bias = join(
-                omega.cross(&omega.cross(&r))
-                    + omega.cross(&tip.velocity) * T::from(2.0)
-                    + tip.acceleration,
-                omega.cross(&tip.omega) + tip.angular_acceleration,
-            );
+            seg.tip_bias = bias_acceleration(&omega, tip);
         }
         if inertia {
             own_terms(seg, points, &model.segment_bodies[k], qdot.is_some());
@@ -130,6 +124,17 @@ fn evaluate_segments<T: Real>(
             };
         }
     }
+}
+
+/// A point's acceleration at `q̈ = 0` relative to its segment's base frame turning at `ω`
+/// (that frame's own acceleration excluded): `[ω × (ω × r) + 2 ω × v + a; ω × ω_rel + α_rel]`.
+fn bias_acceleration<T: Real>(omega: &Vector3<T>, p: &LocalPoint<T>) -> V6<T> {
+    join(
+        omega.cross(&omega.cross(&p.position))
+            + omega.cross(&p.velocity) * T::from(2.0)
+            + p.acceleration,
+        omega.cross(&p.omega) + p.angular_acceleration,
+    )
 }
 
 /// Sums the segment's bodies into its own inertia, coupling, mass block and (with `q̇`)
@@ -176,12 +181,9 @@ fn own_terms<T: Real>(
         }
         if with_velocity {
             let w = omega + p.omega;
-            let beta_linear = omega.cross(&omega.cross(&r))
-                + omega.cross(&p.velocity) * T::from(2.0)
-                + p.acceleration;
-            let beta_angular = omega.cross(&p.omega) + p.angular_acceleration;
-            let force = beta_linear * m;
-            let moment = ic * beta_angular + w.cross(&(ic * w));
+            let beta = bias_acceleration(&omega, p);
+            let force = linear(&beta) * m;
+            let moment = ic * angular(&beta) + w.cross(&(ic * w));
             for a in 0..k {
                 seg.own_joint_bias[a] += p.dp[a].dot(&force) + p.domega[a].dot(&moment);
             }
@@ -197,7 +199,7 @@ fn own_terms<T: Real>(
     seg.own_inertia = from_blocks(&one, &-skew(&first_moment), &rotational);
 }
 
-/// `τ = A u + ξ − K q − D q̇` into the workspace, and `A(q)` into `data.actuation`.
+/// `τ = A u + ξ − K q − D q̇` into `data.force`, and `A(q)` into `data.actuation`.
 fn generalized_force<T: Real>(
     model: &Model,
     data: &mut Data<T>,
@@ -207,27 +209,15 @@ fn generalized_force<T: Real>(
     generalized: Option<&[T]>,
 ) {
     fill_actuation(model, data, q);
-    let ws = &mut data.recursive;
-    for seg in &ws.segments {
-        for r in seg.offset..seg.offset + seg.dof {
-            let mut v = T::from(0.0);
-            for c in seg.offset..seg.offset + seg.dof {
-                let (k, d) = (model.stiffness[(r, c)], model.damping[(r, c)]);
-                if k != 0.0 {
-                    v -= q[c] * T::from(k);
-                }
-                if d != 0.0 {
-                    v -= qdot[c] * T::from(d);
-                }
-            }
-            for (j, &uj) in u.iter().enumerate() {
-                v += data.actuation[(r, j)] * uj;
-            }
-            ws.generalized[r] = v;
+    for r in 0..model.dof() {
+        let mut v = -model.elastic_force(q, qdot, r);
+        for (j, &uj) in u.iter().enumerate() {
+            v += data.actuation[(r, j)] * uj;
         }
+        data.force[r] = v;
     }
     if let Some(xi) = generalized {
-        for (f, &x) in ws.generalized.iter_mut().zip(xi) {
+        for (f, &x) in data.force.iter_mut().zip(xi) {
             *f += x;
         }
     }
@@ -279,6 +269,7 @@ pub(crate) fn articulated_body<T: Real>(
 ) -> Result<(), DynamicsError> {
     evaluate_segments(model, &mut data.recursive, q, Some(qdot), true);
     generalized_force(model, data, q, qdot, u, generalized);
+    let force = &data.force;
     let ws = &mut data.recursive;
     let count = ws.segments.len();
     // What the part after the last tip asks of it: minus the external wrench, tip axes.
@@ -304,7 +295,7 @@ pub(crate) fn articulated_body<T: Real>(
         }
         for a in 0..seg.dof {
             let e = seg.own_joint_bias[a] + seg.tip_columns[a].dot(&tip_force);
-            seg.residual[a] = ws.generalized[seg.offset + a] - e;
+            seg.reduced[a] = force[seg.offset + a] - e;
         }
         seg.factor
             .factor(&seg.joint_mass)
@@ -313,7 +304,6 @@ pub(crate) fn articulated_body<T: Real>(
                 pivot: e.pivot,
             })?;
         // D⁻¹(τ − e), and D⁻¹ Uᵀ with its rows as 6-vectors: all six columns in one solve.
-        seg.reduced.copy_from(&seg.residual);
         seg.factor.solve_in_place(&mut seg.reduced);
         seg.gain.copy_from_slice(&seg.coupling);
         seg.factor.solve_rows(&mut seg.gain);
@@ -326,8 +316,6 @@ pub(crate) fn articulated_body<T: Real>(
             inertia -= seg.coupling[c] * seg.gain[c].transpose();
             bias += seg.coupling[c] * seg.reduced[c];
         }
-        seg.articulated = inertia;
-        seg.articulated_bias = bias;
         child_inertia = inertia;
         child_bias = bias;
     }
@@ -441,13 +429,11 @@ fn newton_euler_from_segments<T: Real>(model: &Model, data: &mut Data<T>, with_v
                 T::from(0.0)
             };
         }
-        seg.gravity_wrench = seg.own_inertia * seg.gravity_acceleration + wrench_to_origin(&r, &wg);
-        child_gravity = seg.gravity_wrench;
+        child_gravity = seg.own_inertia * seg.gravity_acceleration + wrench_to_origin(&r, &wg);
         if with_velocity {
-            seg.velocity_wrench = seg.own_inertia * seg.velocity_acceleration
+            child_velocity = seg.own_inertia * seg.velocity_acceleration
                 + seg.own_bias
                 + wrench_to_origin(&r, &wv);
-            child_velocity = seg.velocity_wrench;
         }
     }
 }

@@ -15,8 +15,6 @@ pub(crate) struct Workspace<T: Real> {
     pub(crate) segments: Vec<SegmentTerms<T>>,
     /// The actuation frame with its full Jacobian (tip tendons), built in O(n).
     pub(crate) actuation_frame: FrameState<T>,
-    /// The generalised force `τ = A u + ξ − K q − D q̇` (n).
-    pub(crate) generalized: DVector<T>,
 }
 
 /// One segment's terms at the current state, in its base frame.
@@ -43,23 +41,15 @@ pub(crate) struct SegmentTerms<T: Real> {
     pub(crate) tip_position: Vector3<T>,
     pub(crate) tip_columns: Vec<V6<T>>,
     pub(crate) tip_bias: V6<T>,
-    /// Articulated-body workspace: `U`, `D`, its factor, `τ − e`, `D⁻¹(τ − e)`, `D⁻¹ Uᵀ` by
-    /// rows.
+    /// Articulated-body workspace: `U`, `D`, its factor, `D⁻¹(τ − e)`, `D⁻¹ Uᵀ` by rows.
     pub(crate) coupling: Vec<V6<T>>,
     pub(crate) joint_mass: DMatrix<T>,
     pub(crate) factor: Cholesky<T>,
-    pub(crate) residual: DVector<T>,
     pub(crate) reduced: DVector<T>,
     pub(crate) gain: Vec<V6<T>>,
-    /// The articulated (or composite) inertia and bias of this segment and all after it.
-    pub(crate) articulated: M6<T>,
-    pub(crate) articulated_bias: V6<T>,
-    /// Newton–Euler: the gravity and velocity parts of the base acceleration and of the
-    /// subtree's wrench.
+    /// Newton–Euler: the gravity and velocity parts of the base acceleration.
     pub(crate) gravity_acceleration: V6<T>,
     pub(crate) velocity_acceleration: V6<T>,
-    pub(crate) gravity_wrench: V6<T>,
-    pub(crate) velocity_wrench: V6<T>,
 }
 
 impl<T: Real> Workspace<T> {
@@ -90,15 +80,10 @@ impl<T: Real> Workspace<T> {
                     coupling: column.clone(),
                     joint_mass: DMatrix::from_element(k, k, zero),
                     factor: Cholesky::new(k),
-                    residual: DVector::from_element(k, zero),
                     reduced: DVector::from_element(k, zero),
                     gain: column,
-                    articulated: M6::zeros(),
-                    articulated_bias: V6::zeros(),
                     gravity_acceleration: V6::zeros(),
                     velocity_acceleration: V6::zeros(),
-                    gravity_wrench: V6::zeros(),
-                    velocity_wrench: V6::zeros(),
                 }
             })
             .collect();
@@ -106,7 +91,6 @@ impl<T: Real> Workspace<T> {
             locals: chain.local_frames_data(&model.segment_arcs),
             segments,
             actuation_frame: FrameState::at_base(n),
-            generalized: DVector::from_element(n, zero),
         }
     }
 }
