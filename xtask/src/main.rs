@@ -9,8 +9,9 @@
 //!   converged); `experiment all` regenerates the results, in which a controller that does
 //!   not converge is a result (the speed series' fastest durations do not, by design): it
 //!   names those and exits 0, and exits 1 if any scenario ended with an error.
-//! - `sweep NAME [--jobs N] [--quiet]`: runs `scenarios/sweeps/NAME.ron` with `softilc sweep`
-//!   (results in `out/sweep-NAME/`: summary.json, table.md, heat maps), with its status.
+//! - `sweep NAME [--jobs N] [--quiet] [--resume] [--figures] [--traces]`: runs
+//!   `scenarios/sweeps/NAME.ron` with `softilc sweep` and those flags (results in
+//!   `out/sweep-NAME/`: summary.json, table.md, figures, index.html), with its status.
 //!
 //! A thin orchestrator: it does not link the model. Every task that runs something first
 //! builds the `softilc` binary in the dev profile, the profile the tests use, with the features
@@ -275,8 +276,8 @@ fn sweep_names() -> Result<Vec<String>> {
     ron_stems("scenarios/sweeps")
 }
 
-/// `cargo xtask sweep NAME [--jobs N] [--quiet]`: `softilc sweep scenarios/sweeps/NAME.ron
-/// --out out/sweep-NAME`, with its exit status.
+/// `cargo xtask sweep NAME [--jobs N] [--quiet] [--resume] [--figures] [--traces]`: `softilc
+/// sweep scenarios/sweeps/NAME.ron --out out/sweep-NAME` with those flags, with its exit status.
 fn sweep() -> Result<ExitCode> {
     let args: Vec<String> = std::env::args().skip(2).collect();
     let mut passed: Vec<String> = Vec::new();
@@ -284,7 +285,7 @@ fn sweep() -> Result<ExitCode> {
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
-            "--quiet" => passed.push(a.clone()),
+            "--quiet" | "--resume" | "--figures" | "--traces" => passed.push(a.clone()),
             "--jobs" => {
                 let Some(n) = it.next() else {
                     bail!("--jobs needs a value");
@@ -298,7 +299,7 @@ fn sweep() -> Result<ExitCode> {
     let known = sweep_names()?;
     let Some(name) = positional.first() else {
         bail!(
-            "usage: cargo xtask sweep NAME [--jobs N] [--quiet]; sweeps: {}",
+            "usage: cargo xtask sweep NAME [--jobs N] [--quiet] [--resume] [--figures] [--traces]; sweeps: {}",
             known.join(", ")
         );
     };

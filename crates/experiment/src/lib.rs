@@ -41,6 +41,9 @@ mod rig_file;
 mod run;
 mod speed_series;
 mod sweep;
+mod sweep_cells;
+mod sweep_run;
+mod sweep_slurm;
 mod trace;
 mod twin_plant;
 
@@ -61,6 +64,11 @@ pub use reach::{
 pub use rig_file::RigSetup;
 pub use run::{RunObserver, RunOptions, Silent, run_scenario};
 pub use speed_series::run_speed_series;
-pub use sweep::{Sweep, SweepCell, SweepError, SweepObserver, SweepOptions, load_sweep, run_sweep};
+pub use sweep::{Combination, Sweep, SweepCell, SweepError, draw_samples, load_sweep};
+pub use sweep_cells::CELL_SCENARIO;
+pub use sweep_run::{SweepObserver, SweepOptions, run_sweep};
+pub use sweep_slurm::{
+    Collected, Emitted, MAX_ARRAY_TASKS, SLURM_SCRIPT, SlurmOptions, collect, emit_slurm,
+};
 pub use trace::summary_of;
 pub use twin_plant::{TwinPlant, trial_data};

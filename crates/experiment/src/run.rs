@@ -25,15 +25,18 @@ pub struct RunOptions {
     pub hardware: Option<HardwareTarget>,
     /// Set by a Ctrl-C handler: a hardware trial in progress stops with torque off.
     pub interrupt: Arc<AtomicBool>,
+    /// Write every trial's trace (`traces/`); without, `summary.json` alone (a sweep's cells).
+    pub traces: bool,
 }
 
 impl RunOptions {
-    /// Pure simulation into `out`.
+    /// Pure simulation into `out`, with traces.
     pub fn simulated(out: PathBuf) -> Self {
         Self {
             out,
             hardware: None,
             interrupt: Arc::new(AtomicBool::new(false)),
+            traces: true,
         }
     }
 }
@@ -185,6 +188,8 @@ struct RunContext<'a> {
     observer: &'a dyn RunObserver,
     /// The hardware figures to put in the summary after every trial.
     rig: Option<&'a (dyn Fn() -> RigSummary + Sync)>,
+    /// Write each trial's trace (always on the rig: its measurements are kept).
+    traces: bool,
 }
 
 impl RunContext<'_> {
@@ -254,9 +259,11 @@ impl RunContext<'_> {
         let controller = &setup.plan.controllers[index];
         let name = controller.name.as_str();
         let trace_dir = self.out.join("traces").join(name);
-        std::fs::create_dir_all(&trace_dir)
-            .with_context(|| format!("creating {}", trace_dir.display()))?;
-        remove_old_traces(&trace_dir)?;
+        if self.traces {
+            std::fs::create_dir_all(&trace_dir)
+                .with_context(|| format!("creating {}", trace_dir.display()))?;
+            remove_old_traces(&trace_dir)?;
+        }
         let u0 = match self.first_input(index) {
             Ok(u) => u,
             Err(e) => {
@@ -314,8 +321,10 @@ impl RunContext<'_> {
         input: &[DVector<f64>],
     ) -> Result<()> {
         let setup = self.setup;
-        let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
-        write_trace(&path, &setup.plan.reference, trial, input)?;
+        if self.traces {
+            let path = trace_dir.join(format!("iteration-{:02}.csv", report.iteration));
+            write_trace(&path, &setup.plan.reference, trial, input)?;
+        }
         let trial_domain = setup.plan.controllers[index].law.gain.is_trial_domain();
         let plant_is_model = self.rig.is_none() && setup.scenario.plant_is_model() && !trial_domain;
         self.record(|state| {
@@ -362,8 +371,10 @@ impl RunContext<'_> {
         match trial {
             Ok((m, trial)) => {
                 let zero = vec![DVector::zeros(controls); setup.plan.reference.len()];
-                let path = self.out.join("traces").join("pd.csv");
-                write_trace(&path, &setup.plan.reference, &trial, &zero)?;
+                if self.traces {
+                    let path = self.out.join("traces").join("pd.csv");
+                    write_trace(&path, &setup.plan.reference, &trial, &zero)?;
+                }
                 self.observer.trial(setup.scenario, "pd", &trial, &zero);
                 self.observer.note(&format!(
                     "{:>16} {:<16} RMS {:.5}  max {:.5}",
@@ -473,6 +484,7 @@ fn run_on_rig(
             state,
             observer,
             rig: Some(&snapshot),
+            traces: true,
         };
         results.push(context.record(|_| {}));
         for &job in phases.iter().flatten() {
@@ -508,8 +520,11 @@ pub fn run_scenario(
     observer: &dyn RunObserver,
 ) -> Result<Summary> {
     let out = options.out.as_path();
-    let traces = out.join("traces");
-    std::fs::create_dir_all(&traces).with_context(|| format!("creating {}", traces.display()))?;
+    let dir = match options.traces || options.hardware.is_some() {
+        true => out.join("traces"),
+        false => out.to_owned(),
+    };
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let setup = RunSetup::new(scenario, options.hardware.is_some())?;
     let state = Mutex::new(State {
         summary: setup.empty_summary(),
@@ -525,6 +540,7 @@ pub fn run_scenario(
                 state: &state,
                 observer,
                 rig: None,
+                traces: options.traces,
             };
             match context.record(|_| {}) {
                 Ok(()) => run_on_twin(&context, &phases),

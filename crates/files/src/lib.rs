@@ -19,9 +19,11 @@
 //! assert!(error.to_string().starts_with("bad.ron:1:")); // file:line:column
 //! ```
 
+mod field_map;
 mod identification;
 mod rig;
 mod robot;
+mod samples;
 mod scenario;
 mod spans;
 mod summary;
@@ -31,6 +33,7 @@ mod write;
 pub use identification::*;
 pub use rig::*;
 pub use robot::*;
+pub use samples::*;
 pub use scenario::*;
 pub use spans::{FieldSpans, Position};
 pub use summary::*;

@@ -6,7 +6,7 @@ use dynamics::{
 };
 use kinematics::{OutputMap, Parametrization, Segment};
 use nalgebra::{DMatrix, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// A robot file as written (field names are the file's keys).
@@ -98,7 +98,7 @@ pub enum MassModelSpec {
 }
 
 /// A point payload.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PayloadSpec {
     /// Mass (kg).

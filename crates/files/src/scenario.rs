@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// A scenario file as written.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename = "Scenario")]
 pub struct ScenarioSpec {
     /// Scenario name (the file is named after it).
@@ -183,7 +183,7 @@ impl ScenarioSpec {
 
 /// The true plant: its own robot (or the learning model's), scaled, plus what the learning
 /// does not know about.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
     /// Robot file of the true plant, relative to the scenario (default: the scenario's robot).
@@ -241,7 +241,7 @@ impl PlantSpec {
 }
 
 /// Multiplicative errors of the true plant (every factor > 0, default 1).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScaleSpec {
     /// Bending stiffness `κ` and `κ_φ`.
@@ -271,6 +271,12 @@ impl Default for Factor {
     }
 }
 
+impl Serialize for Factor {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_f64(self.0)
+    }
+}
+
 impl<'de> Deserialize<'de> for Factor {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         let x = f64::deserialize(deserializer)?;
@@ -285,7 +291,7 @@ impl<'de> Deserialize<'de> for Factor {
 }
 
 /// A hit.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HitSpec {
     /// Iterations (0-based).
@@ -299,7 +305,7 @@ pub struct HitSpec {
 }
 
 /// Reference keyword.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum ReferenceSpec {
     /// Minimum jerk.
@@ -537,7 +543,7 @@ impl GainSpec {
 }
 
 /// Initial guess keyword.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub enum GuessSpec {
     /// u₀ = 0.
     Zero,
@@ -560,7 +566,7 @@ pub enum TermsSpec {
 /// The learning controller. Every optional field's default is the value the shipped
 /// scenarios use; the defaults, and why, are tabled once in `docs/scenarios.md`
 /// ("Controller defaults"). A controller written as `()` is the shipped law on the rig twin.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
     /// Υ; when not given, the robot's output map picks it (`docs/scenarios.md`, "Controller
@@ -817,7 +823,7 @@ impl GainValue {
 }
 
 /// A variant: a name and the controller fields it changes.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VariantSpec {
     /// Variant name.
@@ -874,7 +880,7 @@ impl VariantSpec {
 }
 
 /// Stopping rule (defaults in `docs/scenarios.md`, "Controller defaults").
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StopSpec {
     /// Tolerance: one bound on the aggregate measure (default 0.005, the paper's), or one per
@@ -943,7 +949,7 @@ fn default_min_iterations() -> usize {
 }
 
 /// Stop measure keyword.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub enum MeasureSpec {
     /// RMS.
     Rms,
@@ -952,7 +958,7 @@ pub enum MeasureSpec {
 }
 
 /// PD gains.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainsSpec {
     /// K_P.
@@ -962,7 +968,7 @@ pub struct GainsSpec {
 }
 
 /// Sampling and integration.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationSpec {
     /// Control period (s, default 0.01).
@@ -997,7 +1003,7 @@ fn atol() -> f64 {
 }
 
 /// The integrator of a scenario's trials.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum MethodSpec {
     /// ESDIRK3(4), error-controlled (the default).
@@ -1129,4 +1135,56 @@ pub fn parse_scenario_spec(text: &str, path: &Path) -> Result<ScenarioSpec, Robo
     let mut spec: ScenarioSpec = parse_ron(text, path)?;
     spec.spans = FieldSpans::of_ron(text);
     Ok(spec)
+}
+
+/// A scenario as a scenario file's text, which [`parse_scenario_spec`] reads back to the same
+/// spec (every number exactly: RON writes an `f64` as its shortest round-trip form): a sweep
+/// cell's own file. Where the file had a field it did not need, the text has its default.
+pub fn scenario_text(spec: &ScenarioSpec) -> Result<String, String> {
+    use ron::extensions::Extensions;
+    let config = ron::ser::PrettyConfig::new()
+        .extensions(Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES);
+    let text = ron::ser::to_string_pretty(spec, config)
+        .map_err(|e| format!("writing scenario {:?}: {e}", spec.name))?;
+    // Nested structs unnamed, as a scenario file writes them; the whole one named.
+    match text.split_once("\n(\n") {
+        Some((attributes, body)) => Ok(format!("{attributes}\nScenario(\n{body}\n")),
+        None => Err(format!(
+            "writing scenario {:?}: no struct in {text:?}",
+            spec.name
+        )),
+    }
+}
+
+#[cfg(test)]
+mod text_tests {
+    use super::*;
+
+    /// Every shipped scenario, written out and read back, is the same spec: its text a
+    /// fixed point, and every field the same (by `Debug`, which shows every digit).
+    #[test]
+    fn a_scenario_written_as_text_reads_back_the_same() {
+        let folder = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let mut files = crate::ron_files(&folder).expect("scenarios");
+        files.extend(crate::ron_files(&folder.join("identify")).expect("identify"));
+        assert!(files.len() > 10, "{files:?}");
+        let without_spans = |s: &ScenarioSpec| {
+            let mut s = s.clone();
+            s.spans = FieldSpans::default();
+            format!("{s:?}")
+        };
+        for file in files {
+            let spec = read_scenario_spec(&file).expect("shipped scenario");
+            let text = scenario_text(&spec).expect("text");
+            let back = parse_scenario_spec(&text, &file)
+                .unwrap_or_else(|e| panic!("{}: {e}\n{text}", file.display()));
+            assert_eq!(
+                without_spans(&back),
+                without_spans(&spec),
+                "{}",
+                file.display()
+            );
+            assert_eq!(scenario_text(&back).expect("text"), text);
+        }
+    }
 }

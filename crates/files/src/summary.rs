@@ -1,6 +1,7 @@
 //! The files a run writes: `summary.json` of a run, of a speed series and of a sweep; these
 //! types are the schema (serialised by the runs, read back by the reports).
 
+use crate::samples::{MonteCarloSummary, Quantiles, SamplesSpec, wilson_interval};
 use crate::scenario::LawSpec;
 use crate::sweep::{Overrides, SweepMeasure, SweepValue};
 use serde::{Deserialize, Serialize};
@@ -37,6 +38,39 @@ pub struct CellSummary {
     pub seconds: Option<f64>,
 }
 
+impl CellSummary {
+    /// A cell not run yet: named, placed, its overrides; no outcome.
+    pub fn not_run(
+        scenario: String,
+        cell: String,
+        index: Vec<usize>,
+        folder: String,
+        overrides: Overrides,
+    ) -> CellSummary {
+        CellSummary {
+            scenario,
+            cell,
+            index,
+            folder,
+            overrides,
+            done: false,
+            converged: false,
+            iterations: 0,
+            iterations_to_tolerance: None,
+            final_rms: None,
+            final_error: None,
+            error: None,
+            seconds: None,
+        }
+    }
+
+    /// The same cell, not run: its outcome cleared.
+    pub fn cleared(&self) -> CellSummary {
+        let c = self.clone();
+        CellSummary::not_run(c.scenario, c.cell, c.index, c.folder, c.overrides)
+    }
+}
+
 /// One axis in a sweep's `summary.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AxisSummary {
@@ -63,6 +97,13 @@ pub struct SweepSummary {
     pub axes: Vec<AxisSummary>,
     /// The cases' names (empty for a grid).
     pub cases: Vec<String>,
+    /// A Monte Carlo sweep's samples: their count, seed and distributions.
+    #[serde(default)]
+    pub samples: Option<SamplesSpec>,
+    /// A Monte Carlo sweep's result per scenario, over the cells that finished (all of them
+    /// once `complete`; the table says when some have not).
+    #[serde(default)]
+    pub monte_carlo: Vec<MonteCarloSummary>,
     /// The scenarios' names.
     pub scenarios: Vec<String>,
     /// Every cell, in the sweep's order (not the order they finish).
@@ -73,6 +114,39 @@ pub struct SweepSummary {
     pub jobs: usize,
     /// Wall time so far (s).
     pub wall_time: f64,
+    /// Cells whose results were taken from their folders, not run (`--resume`, `collect`).
+    #[serde(default)]
+    pub reused: usize,
+}
+
+/// Each scenario's [`MonteCarloSummary`] from its cells (`cells` in the sweep's order).
+pub fn monte_carlo(scenarios: &[String], cells: &[CellSummary]) -> Vec<MonteCarloSummary> {
+    scenarios
+        .iter()
+        .map(|scenario| {
+            let mine: Vec<&CellSummary> =
+                cells.iter().filter(|c| c.scenario == *scenario).collect();
+            let finished: Vec<&&CellSummary> = mine.iter().filter(|c| c.done).collect();
+            let converged = finished.iter().filter(|c| c.converged).count();
+            let iterations: Vec<f64> = (finished.iter())
+                .filter(|c| c.converged)
+                .filter_map(|c| c.iterations_to_tolerance.map(|j| j as f64))
+                .collect();
+            let final_rms: Vec<f64> = finished.iter().filter_map(|c| c.final_rms).collect();
+            let n = finished.len();
+            MonteCarloSummary {
+                scenario: scenario.clone(),
+                samples: mine.len(),
+                finished: n,
+                converged,
+                stopped: finished.iter().filter(|c| c.error.is_some()).count(),
+                fraction: (n > 0).then(|| converged as f64 / n as f64),
+                interval: (n > 0).then(|| wilson_interval(converged, n)),
+                iterations: Quantiles::of(&iterations),
+                final_rms: Quantiles::of(&final_rms),
+            }
+        })
+        .collect()
 }
 
 /// A number in a table or heat map: four significant digits, scientific when tiny or huge.

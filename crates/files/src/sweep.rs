@@ -2,9 +2,10 @@
 //! axes) or over named cases, each cell a normal run of the scenario's own controller in its
 //! own folder, cells side by side on all cores (schema in `docs/scenarios.md`, "Sweeps").
 
+pub use crate::field_map::FieldMap;
+use crate::samples::SamplesSpec;
 use crate::scenario::{Factor, GainValue, ScaleSpec, ScenarioSpec};
-use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
-use serde::ser::{SerializeMap, Serializer};
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -22,12 +23,16 @@ pub struct SweepSpec {
     /// Overrides applied to every cell before its own (e.g. a short `stop.max_iterations`).
     #[serde(default)]
     pub set: Overrides,
-    /// A grid: every combination of the axes' values (exactly one of `axes` and `cases`).
+    /// A grid: every combination of the axes' values (exactly one of `axes`, `cases` and
+    /// `samples`).
     #[serde(default)]
     pub axes: Option<Vec<AxisSpec>>,
-    /// Named cases, each a set of overrides (exactly one of `axes` and `cases`).
+    /// Named cases, each a set of overrides.
     #[serde(default)]
     pub cases: Option<Vec<CaseSpec>>,
+    /// A Monte Carlo sweep: `n` samples of fields drawn from distributions.
+    #[serde(default)]
+    pub samples: Option<SamplesSpec>,
     /// What the table leads with and the heat map shows (default `FinalRms`).
     #[serde(default)]
     pub measure: SweepMeasure,
@@ -136,42 +141,8 @@ impl SweepValue {
     }
 }
 
-/// Field → value pairs in the order written (a RON map, each field at most once).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Overrides(pub Vec<(String, SweepValue)>);
-
-impl<'de> Deserialize<'de> for Overrides {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        struct MapVisitor;
-        impl<'de> Visitor<'de> for MapVisitor {
-            type Value = Overrides;
-            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str("a map of field names to values, e.g. {\"controller.kp\": 20.0}")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Overrides, A::Error> {
-                let mut pairs: Vec<(String, SweepValue)> = Vec::new();
-                while let Some((field, value)) = map.next_entry::<String, SweepValue>()? {
-                    if pairs.iter().any(|(f, _)| *f == field) {
-                        return Err(de::Error::custom(format!("{field:?} is set twice")));
-                    }
-                    pairs.push((field, value));
-                }
-                Ok(Overrides(pairs))
-            }
-        }
-        deserializer.deserialize_map(MapVisitor)
-    }
-}
-
-impl Serialize for Overrides {
-    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let mut map = serializer.serialize_map(Some(self.0.len()))?;
-        for (field, value) in &self.0 {
-            map.serialize_entry(field, value)?;
-        }
-        map.end()
-    }
-}
+/// Field → value, as a sweep sets them.
+pub type Overrides = FieldMap<SweepValue>;
 
 /// The fields a sweep may set and what each takes (the fixed table of [`apply_override`]).
 pub const SWEEP_FIELDS: &[(&str, &str)] = &[
@@ -216,6 +187,29 @@ pub const SWEEP_FIELDS: &[(&str, &str)] = &[
         "the name of one of the scenario's variants, or \"ilc\" (its own controller)",
     ),
 ];
+
+/// Fields whose value is a name or a list, never a drawn number.
+const NOT_DRAWN: &[&str] = &["law", "controller.gain", "plant.initial_error"];
+
+/// A Monte Carlo sweep's samples: their count and distributions ([`SamplesSpec::check`]), and
+/// each field one a sweep can set to a number.
+pub fn check_samples(samples: &SamplesSpec) -> Result<(), String> {
+    for (field, _) in &samples.draw.0 {
+        if !SWEEP_FIELDS.iter().any(|(f, _)| f == field) {
+            let known: Vec<&str> = SWEEP_FIELDS.iter().map(|(f, _)| *f).collect();
+            return Err(format!(
+                "samples.draw: unknown field {field:?} (a sweep can set: {})",
+                known.join(", ")
+            ));
+        }
+        if NOT_DRAWN.contains(&field.as_str()) {
+            return Err(format!(
+                "samples.draw: {field} takes no single number, so it cannot be drawn"
+            ));
+        }
+    }
+    samples.check()
+}
 
 /// What `field` takes, from [`SWEEP_FIELDS`].
 fn takes(field: &str) -> &'static str {
@@ -415,9 +409,14 @@ fn apply_law(spec: &mut ScenarioSpec, name: &str) -> Result<(), String> {
     Ok(())
 }
 
-/// Whether `name` can name a folder on its own.
+/// Whether `name` can name a folder on its own (and a line of a file list: no control
+/// characters, line breaks among them).
 pub fn plain(name: &str) -> bool {
-    !name.is_empty() && name != "." && name != ".." && !name.contains(['/', '\\', '\0'])
+    !name.is_empty()
+        && name != "."
+        && name != ".."
+        && !name.contains(['/', '\\'])
+        && !name.chars().any(char::is_control)
 }
 
 /// `field = value, …`, or `no overrides`.
@@ -516,7 +515,7 @@ pub fn grid(axes: &[AxisSpec]) -> Result<Vec<(String, Overrides, Vec<usize>)>, S
                 "cell {name:?} is no plain folder name (a value has / or \\)"
             ));
         }
-        let overrides = Overrides(
+        let overrides = FieldMap(
             axes.iter()
                 .zip(&index)
                 .map(|(a, &i)| (a.field.clone(), a.values[i].clone()))

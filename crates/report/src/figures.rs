@@ -5,6 +5,7 @@
 //! - [`tracking_figure`]: reference and measured outputs versus time, one panel per output component.
 //! - [`backbone_figure`]: backbone snapshots in two side views (x–z and y–z) at equal aspect ratio.
 //! - [`heatmap_figure`]: a two-axis parameter sweep, one coloured cell per run, failed runs marked.
+//! - [`histogram_figure`]: a Monte Carlo sweep, samples per iteration to converge, the others grey.
 //! - [`path3d_figure`]: reference and measured tip paths in one 3D view at one scale (Cartesian tasks).
 //!
 //! Text is DejaVu Sans, embedded in the binary and rasterised with the pure-Rust `ab_glyph`, so no system
@@ -29,6 +30,7 @@ mod backbone;
 mod data;
 mod font;
 mod heatmap;
+mod histogram;
 mod legend;
 mod path3d;
 mod render;
@@ -38,6 +40,7 @@ mod tracking;
 
 pub use backbone::{PageAxes, backbone_figure};
 pub use heatmap::{HeatCell, HeatMap, heatmap_figure};
+pub use histogram::{Histogram, histogram_figure};
 pub use path3d::path3d_figure;
 pub use rms::{RmsSeries, rms_figure};
 pub use tracking::tracking_figure;

@@ -42,18 +42,22 @@ fn run_pages(scenarios: &Path, out: &Path) -> Result<Vec<(String, Vec<String>)>>
     }
     groups.insert(0, ("Scenarios".to_owned(), runs));
     for sweep in ron_stems(&scenarios.join("sweeps"))? {
+        // The sweep's own page, then the cells that drew one (`--figures`): a Monte Carlo
+        // sweep's thousands of cells have none.
         let folder = format!("sweep-{sweep}");
-        let cells = summary(&out.join(&folder).join("summary.json"))["cells"]
-            .as_array()
-            .map(|cells| {
-                cells
-                    .iter()
+        let mut pages = vec![folder.clone()];
+        if let Some(cells) = summary(&out.join(&folder).join("summary.json"))["cells"].as_array() {
+            pages.extend(
+                (cells.iter())
                     .filter_map(|c| c["folder"].as_str())
                     .map(|f| format!("{folder}/{f}"))
-                    .collect()
-            })
-            .unwrap_or_default();
-        groups.push((format!("Sweep {sweep} (cells)"), cells));
+                    .filter(|f| out.join(f).join("index.html").is_file()),
+            );
+        }
+        groups.push((
+            format!("Sweep {sweep} (the sweep, then its cells' pages)"),
+            pages,
+        ));
     }
     Ok(groups)
 }

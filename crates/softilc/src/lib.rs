@@ -26,19 +26,21 @@ pub use hw::{HwRequest, emulate, hw_command};
 pub use identify::{ExciteArgs, STUDY_FREE, excite, identification_study, identify, table};
 pub use progress::{Reporter, SweepReporter};
 pub use softilc_experiment::{
-    ControllerSetup, EnergyReport, ExciteRequest, HardwareTarget, Identified, IdentifyRequest,
-    InitialInput, ModelReport, OUT_OF_REACH_FRACTION, OUTPUT_ERROR_ITERATIONS, Plan, ReportError,
-    RigSetup, RunObserver, Scenario, Sensing, Silent, Sweep, SweepCell, SweepError, SweepObserver,
-    Target, TwinPlant, Validation, emulated_arm, evaluate, excite_on_hardware, load_scenario,
-    load_sweep, out_of_reach, reference_reach, rig_setup, tendon_drive,
+    CELL_SCENARIO, Collected, Combination, ControllerSetup, Emitted, EnergyReport, ExciteRequest,
+    HardwareTarget, Identified, IdentifyRequest, InitialInput, MAX_ARRAY_TASKS, ModelReport,
+    OUT_OF_REACH_FRACTION, OUTPUT_ERROR_ITERATIONS, Plan, ReportError, RigSetup, RunObserver,
+    SLURM_SCRIPT, Scenario, Sensing, Silent, SlurmOptions, Sweep, SweepCell, SweepError,
+    SweepObserver, Target, TwinPlant, Validation, draw_samples, emit_slurm, emulated_arm, evaluate,
+    excite_on_hardware, load_scenario, load_sweep, out_of_reach, reference_reach, rig_setup,
+    tendon_drive,
 };
 pub use softilc_files::{
-    AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, EmulatorSummary,
-    IterationSummary, Overrides, Rig, RigSummary, Robot, RobotFileError, RobotSpec, RunSummary,
-    RunTraces, SWEEP_FIELDS, ScenarioError, ScenarioSpec, SpeedPoint, SpeedSeriesSummary, Summary,
-    SweepMeasure, SweepSpec, SweepSummary, SweepValue, TimingSummary, TrialTrace, apply_override,
-    cell_text, coordinate_names, load_rig, load_robot, paper_rig, parse_rig, parse_robot,
-    ron_files,
+    AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, Distribution, EmulatorSummary,
+    FieldMap, IterationSummary, MonteCarloSummary, Overrides, Quantiles, Rig, RigSummary, Robot,
+    RobotFileError, RobotSpec, RunSummary, RunTraces, SWEEP_FIELDS, SamplesSpec, ScenarioError,
+    ScenarioSpec, SpeedPoint, SpeedSeriesSummary, Summary, SweepMeasure, SweepSpec, SweepSummary,
+    SweepValue, TimingSummary, TrialTrace, apply_override, cell_text, coordinate_names, load_rig,
+    load_robot, paper_rig, parse_rig, parse_robot, ron_files, wilson_interval,
 };
 pub use softilc_report::{figures, write_results_index};
 
@@ -58,16 +60,23 @@ pub struct RunOptions {
     pub hardware: Option<HardwareTarget>,
     /// Set by a Ctrl-C handler: a hardware trial in progress stops with torque off.
     pub interrupt: Arc<AtomicBool>,
+    /// Draw the figures and the page (`--no-figures` turns them off).
+    pub figures: bool,
+    /// Write every trial's trace on the twin (`--no-traces` turns them off; the rig's are
+    /// always written).
+    pub traces: bool,
 }
 
 impl RunOptions {
-    /// Pure simulation into `out`.
+    /// Pure simulation into `out`, with figures and traces.
     pub fn simulated(out: PathBuf, quiet: bool) -> Self {
         Self {
             out,
             quiet,
             hardware: None,
             interrupt: Arc::new(AtomicBool::new(false)),
+            figures: true,
+            traces: true,
         }
     }
 
@@ -76,7 +85,12 @@ impl RunOptions {
             out: self.out.clone(),
             hardware: self.hardware.clone(),
             interrupt: self.interrupt.clone(),
+            traces: self.traces,
         }
+    }
+
+    fn reporter(&self) -> Reporter {
+        Reporter::new(self.quiet).with_figures(self.figures)
     }
 }
 
@@ -85,14 +99,14 @@ impl RunOptions {
 /// (`figures/{rms,tracking,backbone}.{png,svg}`) as runs end and `index.html` at the end (also
 /// when the run stops with an error).
 pub fn run_scenario(scenario: &Scenario, options: &RunOptions) -> Result<Summary> {
-    let reporter = Reporter::new(options.quiet);
+    let reporter = options.reporter();
     softilc_experiment::run_scenario(scenario, &options.experiment(), &reporter)
 }
 
 /// Runs `scenario` once per duration of its `speed_series` (fastest first) into
 /// `options.out/duration-D s/`, each run as [`run_scenario`].
 pub fn run_speed_series(scenario: &Scenario, options: &RunOptions) -> Result<SpeedSeriesSummary> {
-    let reporter = Reporter::new(options.quiet);
+    let reporter = options.reporter();
     softilc_experiment::run_speed_series(scenario, &options.experiment(), &reporter)
 }
 
@@ -105,29 +119,51 @@ pub struct SweepOptions {
     pub jobs: usize,
     /// No line per finished cell.
     pub quiet: bool,
+    /// Keep every cell whose folder holds a finished run of its scenario file (`--resume`).
+    pub resume: bool,
+    /// Each cell draws its figures and page (`--figures`).
+    pub figures: bool,
+    /// Each cell writes its trial traces (`--traces`).
+    pub traces: bool,
 }
 
 impl SweepOptions {
-    /// Into `out`, one cell per core.
+    /// Into `out`, one cell per core, every cell run, each keeping its `summary.json` alone.
     pub fn new(out: PathBuf) -> Self {
         let options = softilc_experiment::SweepOptions::new(out);
         Self {
             out: options.out,
             jobs: options.jobs,
             quiet: false,
+            resume: false,
+            figures: false,
+            traces: false,
         }
     }
 }
 
-/// Runs every cell of `sweep` as `softilc sweep` does: each cell a quiet run with its figures
-/// and page, `summary.json` rewritten as each ends, then `table.md` and the heat maps.
+/// Runs every cell of `sweep` as `softilc sweep` does: each cell a quiet run (its figures and
+/// page when asked), `summary.json` rewritten as cells end, then the sweep's `table.md`,
+/// figures and `index.html`.
 pub fn run_sweep(sweep: &Sweep, options: &SweepOptions) -> Result<SweepSummary> {
-    let reporter = SweepReporter::new(options.quiet);
+    let reporter = SweepReporter::new(options.quiet, options.figures);
     let experiment = softilc_experiment::SweepOptions {
         out: options.out.clone(),
         jobs: options.jobs,
+        resume: options.resume,
+        traces: options.traces,
     };
     softilc_experiment::run_sweep(sweep, &experiment, &reporter)
+}
+
+/// `softilc sweep collect DIR`: the finished cells merged into `DIR/summary.json`, then the
+/// same table, figures and page as a local sweep; warnings (a figure not drawn) on stderr.
+pub fn collect_sweep(dir: &std::path::Path) -> Result<Collected> {
+    let collected = softilc_experiment::collect(dir)?;
+    for warning in softilc_report::write_sweep_report(dir, &collected.spec, &collected.summary)? {
+        eprintln!("{warning}");
+    }
+    Ok(collected)
 }
 
 /// How a command ended, as its exit status says: 0 done, 1 error, 3 finished but not

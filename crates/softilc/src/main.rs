@@ -225,25 +225,22 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// No figures and no page: summary.json (and the traces) only.
+        #[arg(long)]
+        no_figures: bool,
+        /// No trial traces on the simulated twin (traces/): summary.json keeps every trial's
+        /// figures. A run on the rig always keeps them.
+        #[arg(long)]
+        no_traces: bool,
         #[command(flatten)]
         hardware: HardwareArgs,
     },
-    /// Run a sweep (RON): its scenarios over a grid of overrides or named cases, one cell per
-    /// run, cells side by side; summary.json, table.md, heat maps and cells/ in --out.
+    /// Run a sweep (RON): its scenarios over a grid of overrides, named cases or Monte Carlo
+    /// samples, one cell per run, cells side by side; summary.json, table.md, figures,
+    /// index.html and cells/ in --out. Or write it for a SLURM cluster (--emit slurm DIR), and
+    /// merge what the cluster finished (softilc sweep collect DIR).
     #[command(after_help = EXIT_STATUS)]
-    Sweep {
-        /// Sweep file, e.g. scenarios/sweeps/track-gains.ron.
-        sweep: PathBuf,
-        /// Output folder (summary.json, table.md, heatmap-SCENARIO.{png,svg}, cells/).
-        #[arg(long)]
-        out: PathBuf,
-        /// Cells run at once (default: one per core).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// No line per finished cell.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Sweep(SweepArgs),
     /// Emulate the rig's devices on two pseudo-terminals, backed by the simulated arm: prints
     /// `motors /dev/pts/N` and `imu /dev/pts/M`, then answers until interrupted.
     Emulate {
@@ -273,6 +270,57 @@ enum Command {
     Hw {
         #[command(subcommand)]
         command: HwCommand,
+    },
+}
+
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// Sweep file, e.g. scenarios/sweeps/track-gains.ron.
+    #[arg(required = true)]
+    sweep: Option<PathBuf>,
+    /// Output folder (summary.json, table.md, heatmap-SCENARIO.{png,svg} or
+    /// histogram-SCENARIO.{png,svg}, samples.csv, index.html, robots/, cells/).
+    #[arg(long, required_unless_present = "emit")]
+    out: Option<PathBuf>,
+    /// Cells run at once (default: one per core).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Keep every cell whose folder in --out holds a finished run of the same scenario file
+    /// (a sweep that was killed, or one a cluster ran in part); run the others afresh.
+    #[arg(long, requires = "out")]
+    resume: bool,
+    /// Each cell also draws its figures and page (off by default: they cost more than a
+    /// short cell's simulation).
+    #[arg(long)]
+    figures: bool,
+    /// Each cell also writes its trial traces (traces/; off by default).
+    #[arg(long)]
+    traces: bool,
+    /// Write the sweep for a cluster instead of running it: `--emit slurm DIR` writes every
+    /// cell's scenario file under DIR and DIR/sweep.sbatch, one job array running `softilc
+    /// run` on each cell; submit it with sbatch, then `softilc sweep collect DIR`.
+    #[arg(long, num_args = 2, value_names = ["ENGINE", "DIR"], conflicts_with_all = ["out", "jobs"])]
+    emit: Option<Vec<String>>,
+    /// With --emit: cells each array task runs in turn (default: as few as keep the array
+    /// within 1000 tasks, SLURM's default MaxArraySize).
+    #[arg(long, requires = "emit")]
+    cells_per_task: Option<usize>,
+    /// No line per finished cell.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Merge the finished cells of a sweep folder (written by --emit slurm, or a local sweep's
+    /// --out) into its summary.json, table.md, figures and index.html, as a local sweep writes
+    /// them. Exits 1, naming them and the array tasks to resubmit, if any cell has not finished.
+    Collect {
+        /// The sweep folder.
+        dir: PathBuf,
     },
 }
 
@@ -660,18 +708,24 @@ fn run(cli: Cli) -> Result<softilc::Outcome> {
             hw_request(command)?,
             &*interrupt_flag()?,
         )),
-        Command::Sweep {
-            sweep,
-            out,
-            jobs,
-            quiet,
-        } => run_sweep(&sweep, out, jobs, quiet),
+        Command::Sweep(args) => sweep_command(args),
         Command::Run {
             scenario,
             out,
             quiet,
+            no_figures,
+            no_traces,
             hardware,
-        } => run_scenario(&scenario, out, quiet, &hardware),
+        } => run_scenario(
+            &scenario,
+            RunFlags {
+                out,
+                quiet,
+                figures: !no_figures,
+                traces: !no_traces,
+            },
+            &hardware,
+        ),
     }
 }
 
@@ -787,24 +841,80 @@ fn hw_request(command: HwCommand) -> Result<softilc::HwRequest> {
     })
 }
 
-/// `softilc sweep`: every cell, then one line of the outcome; a cell that ran no trial is
-/// said also when quiet.
-fn run_sweep(
-    file: &std::path::Path,
-    out: PathBuf,
-    jobs: Option<usize>,
-    quiet: bool,
-) -> Result<softilc::Outcome> {
-    if jobs == Some(0) {
+/// `softilc sweep`: run, emit or collect.
+fn sweep_command(args: SweepArgs) -> Result<softilc::Outcome> {
+    if let Some(SweepCommand::Collect { dir }) = args.command {
+        return collect(&dir);
+    }
+    let file = args.sweep.context("a sweep file is needed")?;
+    if let Some(emit) = &args.emit {
+        let [engine, dir] = emit.as_slice() else {
+            anyhow::bail!("--emit takes an engine and a folder: --emit slurm DIR");
+        };
+        if engine != "slurm" {
+            anyhow::bail!("--emit {engine:?}: the engine it writes for is slurm");
+        }
+        let sweep = softilc::load_sweep(&file)?;
+        let emitted = softilc::emit_slurm(
+            &sweep,
+            &softilc::SlurmOptions {
+                dir: PathBuf::from(dir),
+                softilc: std::env::current_exe().context("finding this softilc")?,
+                cells_per_task: args.cells_per_task,
+                traces: args.traces,
+                figures: args.figures,
+            },
+        )?;
+        if !args.quiet {
+            eprintln!(
+                "{}: {} cells as {} array task(s) of {} cell(s); submit with `sbatch {}`, then `softilc sweep collect {}`",
+                sweep.spec.name,
+                emitted.cells,
+                emitted.tasks,
+                emitted.cells_per_task,
+                emitted.script.display(),
+                emitted.dir.display()
+            );
+        }
+        return Ok(softilc::Outcome::Done);
+    }
+    let out = args.out.context("--out is needed")?;
+    if args.jobs == Some(0) {
         anyhow::bail!("--jobs must be at least 1");
     }
-    let sweep = softilc::load_sweep(file)?;
+    let sweep = softilc::load_sweep(&file)?;
     let mut options = softilc::SweepOptions::new(out.clone());
-    options.quiet = quiet;
-    if let Some(jobs) = jobs {
+    options.quiet = args.quiet;
+    options.resume = args.resume;
+    options.figures = args.figures;
+    options.traces = args.traces;
+    if let Some(jobs) = args.jobs {
         options.jobs = jobs;
     }
     let summary = softilc::run_sweep(&sweep, &options)?;
+    report_cells(&summary);
+    if !args.quiet {
+        let converged = summary.cells.iter().filter(|c| c.converged).count();
+        let stopped = summary.cells.iter().filter(|c| c.error.is_some()).count();
+        let kept = match summary.reused {
+            0 => String::new(),
+            n => format!(", {n} kept from before"),
+        };
+        eprintln!(
+            "{}: {} cells ({converged} converged, {stopped} stopped{kept}) in {:.1} s on {} jobs; results in {}",
+            summary.sweep,
+            summary.cells.len(),
+            summary.wall_time,
+            summary.jobs,
+            out.display()
+        );
+        print_monte_carlo(&summary);
+    }
+    Ok(softilc::Outcome::of_sweep(&summary))
+}
+
+/// Every cell that ran no trial, with its error (also when quiet).
+fn report_cells(summary: &softilc::SweepSummary) {
     for c in &summary.cells {
         if let (Some(e), 0) = (&c.error, c.iterations) {
             eprintln!(
@@ -813,28 +923,93 @@ fn run_sweep(
             );
         }
     }
-    if !quiet {
-        let converged = summary.cells.iter().filter(|c| c.converged).count();
-        let stopped = summary.cells.iter().filter(|c| c.error.is_some()).count();
+}
+
+/// A Monte Carlo sweep's result per scenario, one line each.
+fn print_monte_carlo(summary: &softilc::SweepSummary) {
+    for m in &summary.monte_carlo {
+        let (Some(fraction), Some((low, high))) = (m.fraction, m.interval) else {
+            continue;
+        };
+        let iterations = m.iterations.map_or("—".to_owned(), |q| {
+            format!("median {}, 95 % ≤ {}", q.median, q.p95)
+        });
         eprintln!(
-            "{}: {} cells ({converged} converged, {stopped} stopped) in {:.1} s on {} jobs; results in {}",
+            "{}: {}: {} of {} converged ({:.1} %, 95 % interval {:.2} … {:.2} %); iterations to tolerance {iterations}",
             summary.sweep,
-            summary.cells.len(),
-            summary.wall_time,
-            summary.jobs,
-            out.display()
+            m.scenario,
+            m.converged,
+            m.finished,
+            100.0 * fraction,
+            100.0 * low,
+            100.0 * high
         );
     }
-    Ok(softilc::Outcome::of_sweep(&summary))
+}
+
+/// `softilc sweep collect DIR`.
+fn collect(dir: &std::path::Path) -> Result<softilc::Outcome> {
+    let collected = softilc::collect_sweep(dir)?;
+    let summary = &collected.summary;
+    report_cells(summary);
+    let missing: Vec<&softilc::CellSummary> = summary.cells.iter().filter(|c| !c.done).collect();
+    eprintln!(
+        "{}: {} of {} cells collected into {}",
+        summary.sweep,
+        summary.cells.len() - missing.len(),
+        summary.cells.len(),
+        dir.join("summary.json").display()
+    );
+    print_monte_carlo(summary);
+    if missing.is_empty() {
+        return Ok(softilc::Outcome::of_sweep(summary));
+    }
+    let names: Vec<String> = (missing.iter().take(5))
+        .map(|c| format!("{} {}", c.scenario, c.cell))
+        .collect();
+    let more = match missing.len() {
+        n if n > 5 => format!(" and {} more", n - 5),
+        _ => String::new(),
+    };
+    let resubmit = match collected.unfinished_tasks.as_slice() {
+        [] => String::new(),
+        tasks => format!(
+            "; resubmit their tasks with `sbatch --array={} {}`",
+            tasks
+                .iter()
+                .map(|t| t.to_string())
+                .collect::<Vec<_>>()
+                .join(","),
+            dir.join(softilc::SLURM_SCRIPT).display()
+        ),
+    };
+    anyhow::bail!(
+        "{} cell(s) have no finished run: {}{more}{resubmit}",
+        missing.len(),
+        names.join(", ")
+    )
+}
+
+/// Where a run goes and what it writes.
+struct RunFlags {
+    out: PathBuf,
+    quiet: bool,
+    figures: bool,
+    traces: bool,
 }
 
 /// `softilc run`: a scenario (or its speed series) on the twin or the rig.
 fn run_scenario(
     file: &std::path::Path,
-    out: PathBuf,
-    quiet: bool,
+    flags: RunFlags,
     hardware: &HardwareArgs,
 ) -> Result<softilc::Outcome> {
+    let RunFlags {
+        out,
+        quiet,
+        figures,
+        traces,
+    } = flags;
     let scenario = softilc::load_scenario(file)?;
     let target = hardware.target()?;
     let interrupt = if target.is_some() {
@@ -850,6 +1025,8 @@ fn run_scenario(
         quiet,
         hardware: target,
         interrupt,
+        figures,
+        traces,
     };
     if !scenario.spec.speed_series.is_empty() {
         let series = softilc::run_speed_series(&scenario, &options)?;

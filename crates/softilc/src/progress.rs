@@ -2,8 +2,10 @@
 //! iteration on stderr, and the figures and page of each run as it ends.
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use softilc_experiment::{RunObserver, Scenario, Sweep, SweepObserver};
-use softilc_files::{ComponentSummary, RunTraces, Summary, SweepSummary, components_text};
+use softilc_experiment::{RunObserver, Scenario, SweepObserver};
+use softilc_files::{
+    ComponentSummary, RunTraces, Summary, SweepSpec, SweepSummary, components_text,
+};
 use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::Path;
@@ -94,6 +96,8 @@ pub struct Reporter {
     quiet: bool,
     /// Whether a controller that stops with an error is said, also when quiet.
     errors: bool,
+    /// Whether the figures and the page are drawn.
+    figures: bool,
     bars: MultiProgress,
     progress: Mutex<HashMap<String, Progress>>,
     /// Held while a figure is drawn: two controllers never write the same file at once.
@@ -107,17 +111,24 @@ impl Reporter {
         Self {
             quiet,
             errors: true,
+            figures: true,
             bars: MultiProgress::new(),
             progress: Mutex::new(HashMap::new()),
             drawing: Mutex::new(()),
         }
     }
 
+    /// The same, drawing no figures and no page when `figures` is false (`--no-figures`).
+    pub fn with_figures(self, figures: bool) -> Self {
+        Self { figures, ..self }
+    }
+
     /// A sweep cell's reporter: no progress, no notes, no errors (the sweep's line for the
-    /// cell says how it ended).
-    fn cell() -> Self {
+    /// cell says how it ended); the figures and page only when asked.
+    fn cell(figures: bool) -> Self {
         Self {
             errors: false,
+            figures,
             ..Self::new(true)
         }
     }
@@ -190,6 +201,9 @@ impl RunObserver for Reporter {
             bar.finish();
         }
         drop(progress);
+        if !self.figures {
+            return;
+        }
         let tolerance = scenario.stop_rule().tolerance.aggregate();
         let dir = out.join("figures");
         self.draw(scenario, || {
@@ -205,6 +219,9 @@ impl RunObserver for Reporter {
         summary: &Summary,
         traces: Option<&RunTraces>,
     ) {
+        if !self.figures {
+            return;
+        }
         if let Some(traces) = traces {
             let tolerance = scenario.stop_rule().tolerance.aggregate();
             let dir = out.join("figures");
@@ -217,22 +234,24 @@ impl RunObserver for Reporter {
     }
 }
 
-/// The command line's [`SweepObserver`]: each cell's figures and page (a quiet [`Reporter`]
-/// per cell), a line per finished cell (unless quiet), then the table and heat maps.
+/// The command line's [`SweepObserver`]: each cell's figures and page when asked (a quiet
+/// [`Reporter`] per cell), a line per finished cell (unless quiet), then the sweep's table,
+/// figures and page.
 pub struct SweepReporter {
     quiet: bool,
+    figures: bool,
 }
 
 impl SweepReporter {
-    /// A reporter; `quiet` shows no line per cell.
-    pub fn new(quiet: bool) -> Self {
-        Self { quiet }
+    /// A reporter; `quiet` shows no line per cell; `figures` draws each cell's figures and page.
+    pub fn new(quiet: bool, figures: bool) -> Self {
+        Self { quiet, figures }
     }
 }
 
 impl SweepObserver for SweepReporter {
     fn cell_observer(&self) -> Box<dyn RunObserver + '_> {
-        Box::new(Reporter::cell())
+        Box::new(Reporter::cell(self.figures))
     }
 
     fn cell_finished(&self, line: &str) {
@@ -243,11 +262,11 @@ impl SweepObserver for SweepReporter {
 
     fn sweep_finished(
         &self,
-        sweep: &Sweep,
+        spec: &SweepSpec,
         out: &Path,
         summary: &SweepSummary,
     ) -> anyhow::Result<()> {
-        for warning in softilc_report::write_sweep_report(out, &sweep.spec, summary)? {
+        for warning in softilc_report::write_sweep_report(out, spec, summary)? {
             eprintln!("{warning}");
         }
         Ok(())

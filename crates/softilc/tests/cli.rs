@@ -263,7 +263,7 @@ fn index_renders_the_results_and_links_every_run_page() {
     std::fs::create_dir_all(out.join("sweep-gains/kp-10")).expect("dir");
     std::fs::write(
         out.join("sweep-gains/summary.json"),
-        r#"{"cells": [{"folder": "kp-10"}]}"#,
+        r#"{"cells": [{"folder": "kp-10"}, {"folder": "kp-20"}]}"#,
     )
     .expect("write");
     std::fs::write(out.join("sweep-gains/kp-10/index.html"), "<html></html>").expect("write");
@@ -297,7 +297,15 @@ fn index_renders_the_results_and_links_every_run_page() {
         "{page}"
     );
     assert!(page.contains("not-run (no page: not run)"), "{page}");
-    assert!(page.contains("Sweep gains (cells)"), "{page}");
+    assert!(page.contains("Sweep gains (the sweep"), "{page}");
+    assert!(
+        page.contains("sweep-gains (no page: not run)"),
+        "the sweep's own page: {page}"
+    );
+    assert!(
+        !page.contains("kp-20"),
+        "a cell without a page is not listed: {page}"
+    );
     assert!(
         page.contains("<a href=\"sweep-gains/kp-10/index.html\">"),
         "{page}"

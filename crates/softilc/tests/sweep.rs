@@ -58,10 +58,14 @@ fn read_json(path: &Path) -> serde_json::Value {
 }
 
 fn options(out: PathBuf, jobs: usize) -> SweepOptions {
+    // Each cell with its traces, figures and page (as --traces --figures ask).
     SweepOptions {
         out,
         jobs,
         quiet: true,
+        resume: false,
+        figures: true,
+        traces: true,
     }
 }
 
@@ -114,6 +118,8 @@ fn a_grid_runs_every_cell_into_its_folder_with_summary_table_and_heat_map() {
             "the cell's own figures"
         );
         assert!(folder.join("traces/ilc/iteration-01.csv").exists());
+        assert!(folder.join("figures/rms.svg").exists() && folder.join("index.html").exists());
+        assert!(folder.join("scenario.ron").exists(), "the cell's own file");
         // Not converged in two trials at 0.005: no j reached the tolerance.
         assert_eq!(c["converged"], false);
         assert!(c["iterations_to_tolerance"].is_null());
@@ -147,6 +153,11 @@ fn a_grid_runs_every_cell_into_its_folder_with_summary_table_and_heat_map() {
         "the cells and the axes"
     );
     assert!(!svg.contains('✗'), "no cell failed");
+    let page = std::fs::read_to_string(out.join("index.html")).expect("the sweep's page");
+    assert!(
+        page.contains("<table>") && page.contains("<svg"),
+        "table and heat map"
+    );
 }
 
 #[test]
