@@ -126,6 +126,25 @@ fn simulation_benches(c: &mut Criterion) {
         })
     });
     group.finish();
+
+    // The pre-flight certificate of the longest shipped scenario (Back&ForthX2, 10 s) against
+    // one trial of it under its first input: the certificate must cost less than a trial.
+    let s = scenario("back-and-forth");
+    let plan = s.plan(softilc::Target::Twin).expect("plan");
+    let input = plan.first_inputs[0].clone().expect("u0");
+    let mut group = c.benchmark_group("certificate");
+    group.sample_size(10);
+    group.bench_function("certify/back-and-forth", |b| {
+        b.iter(|| softilc::certify(black_box(&s), &plan).conditions.len())
+    });
+    group.bench_function("trial/back-and-forth", |b| {
+        b.iter(|| {
+            plan.twin
+                .run_trial(0, black_box(&input), None)
+                .map(|r| r.q.len())
+        })
+    });
+    group.finish();
 }
 
 criterion_group!(benches, simulation_benches);

@@ -30,6 +30,7 @@
 //! # Ok::<(), anyhow::Error>(())
 //! ```
 
+mod certify;
 mod hardware;
 mod identification;
 mod model_report;
@@ -47,6 +48,7 @@ mod sweep_slurm;
 mod trace;
 mod twin_plant;
 
+pub use certify::certify;
 pub use hardware::{
     HardwareTarget, MotorBus, calibrate, emulated_arm, rig_setup, tendon_drive, write_calibration,
 };

@@ -1,7 +1,7 @@
 //! When the tension limits, not the learning, decide a component: the out-of-reach line.
 
 use crate::plan::Scenario;
-use ilc::{Reference, model_based_inputs};
+use ilc::{Reference, model_based_inputs_along};
 use nalgebra::DVector;
 
 /// A fraction that counts: more than 5 % of the samples beyond the tendons, a component's error
@@ -54,15 +54,33 @@ pub fn reference_reach(
     reference: &Reference,
     start: &[f64],
 ) -> ReferenceReach {
+    let desired = model.desired_configurations_from(reference, start);
+    let guess = desired
+        .as_ref()
+        .ok()
+        .and_then(|d| model_based_inputs_along(model, reference, d).ok());
+    match (desired, guess) {
+        (Ok(desired), Some(guess)) => reach_along(model, reference, &desired, &guess),
+        _ => ReferenceReach {
+            samples: reference.len(),
+            ..ReferenceReach::default()
+        },
+    }
+}
+
+/// [`reference_reach`] from eq. (25)'s `guess` at `desired` (`[q_d, q̇_d, q̈_d]`), computed once
+/// by a caller that needs them too.
+pub fn reach_along(
+    model: &ilc::LearningModel,
+    reference: &Reference,
+    [desired, rates, _]: &[Vec<DVector<f64>>; 3],
+    guess: &[ilc::ModelBasedSample],
+) -> ReferenceReach {
     let mut reach = ReferenceReach {
         samples: reference.len(),
         ..ReferenceReach::default()
     };
-    let (Some(map), Ok(guess), Ok([desired, rates, _])) = (
-        model.tension_map(),
-        model_based_inputs(model, reference, start),
-        model.desired_configurations_from(reference, start),
-    ) else {
+    let Some(map) = model.tension_map() else {
         return reach;
     };
     let outputs = reference.y.first().map_or(0, DVector::len);

@@ -1,16 +1,18 @@
 //! Running a scenario: the PD baseline and every controller, on the twin or on the rig, with
 //! `summary.json` and a trace written as each trial ends.
 
+use crate::certify::certify_with_reach;
 use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
 use crate::plan::{ControllerSetup, InitialInput, Plan, Scenario, Target};
-use crate::reach::{ComponentErrors, ReferenceReach, out_of_reach, reference_reach};
+use crate::reach::{ComponentErrors, ReferenceReach, out_of_reach};
 use crate::trace::{reference_trace, remove_old_traces, summary_of, trial_trace, write_trace};
 use crate::twin_plant::TwinPlant;
 use anyhow::{Context, Result};
 use ilc::{IterationReport, PdGains, Plant, TrialData};
 use nalgebra::DVector;
 use softilc_files::{
-    BaselineSummary, RigSummary, RunSummary, RunTraces, Summary, write_json_atomically,
+    BaselineSummary, CertificateSummary, RigSummary, RunSummary, RunTraces, Summary,
+    write_json_atomically,
 };
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -27,6 +29,8 @@ pub struct RunOptions {
     pub interrupt: Arc<AtomicBool>,
     /// Write every trial's trace (`traces/`); without, `summary.json` alone (a sweep's cells).
     pub traces: bool,
+    /// Refuse the run, before any trial, if a condition of its certificate fails.
+    pub strict: bool,
 }
 
 impl RunOptions {
@@ -37,6 +41,7 @@ impl RunOptions {
             hardware: None,
             interrupt: Arc::new(AtomicBool::new(false)),
             traces: true,
+            strict: false,
         }
     }
 }
@@ -103,13 +108,17 @@ struct RunSetup<'a> {
     reach: ReferenceReach,
     /// The run is on the rig (emulated or real), not the twin.
     on_hardware: bool,
+    /// The paper's conditions on the model along the reference (the scenario's controller).
+    certificate: CertificateSummary,
 }
 
 impl<'a> RunSetup<'a> {
     fn new(scenario: &'a Scenario, on_hardware: bool) -> Result<Self> {
         let plan = scenario.plan(Target::on_hardware(on_hardware))?;
+        let (certificate, reach) = certify_with_reach(scenario, &plan);
         Ok(Self {
-            reach: reference_reach(&plan.model, &plan.reference, &plan.start),
+            reach,
+            certificate,
             on_hardware,
             scenario,
             plan,
@@ -139,6 +148,7 @@ impl<'a> RunSetup<'a> {
             pd_error: None,
             complete: false,
             rig: None,
+            certificate: Some(self.certificate.clone()),
         }
     }
 
@@ -526,6 +536,22 @@ pub fn run_scenario(
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let setup = RunSetup::new(scenario, options.hardware.is_some())?;
+    let certificate = &setup.certificate;
+    observer.note(&format!(
+        "{:>16} {}",
+        scenario.spec.name,
+        certificate.line()
+    ));
+    if options.strict && !certificate.failing().is_empty() {
+        let failing: Vec<String> = (certificate.failing().iter())
+            .map(|c| format!("{} ({}): {}", c.name, c.source, c.detail))
+            .collect();
+        anyhow::bail!(
+            "{}: --strict: the certificate fails before trial 0: {}",
+            scenario.spec.name,
+            failing.join("; ")
+        );
+    }
     let state = Mutex::new(State {
         summary: setup.empty_summary(),
         last_trial: None,

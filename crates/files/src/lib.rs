@@ -19,6 +19,7 @@
 //! assert!(error.to_string().starts_with("bad.ron:1:")); // file:line:column
 //! ```
 
+mod certificate;
 mod field_map;
 mod identification;
 mod rig;
@@ -30,6 +31,7 @@ mod summary;
 mod sweep;
 mod write;
 
+pub use certificate::*;
 pub use identification::*;
 pub use rig::*;
 pub use robot::*;

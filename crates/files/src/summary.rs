@@ -1,6 +1,7 @@
 //! The files a run writes: `summary.json` of a run, of a speed series and of a sweep; these
 //! types are the schema (serialised by the runs, read back by the reports).
 
+use crate::certificate::CertificateSummary;
 use crate::samples::{MonteCarloSummary, Quantiles, SamplesSpec, wilson_interval};
 use crate::scenario::LawSpec;
 use crate::sweep::{Overrides, SweepMeasure, SweepValue};
@@ -341,6 +342,9 @@ pub struct Summary {
     pub complete: bool,
     /// The devices, timing per trial and faults, when the trials ran on hardware.
     pub rig: Option<RigSummary>,
+    /// The paper's conditions on the model along the reference, evaluated before trial 0.
+    #[serde(default)]
+    pub certificate: Option<CertificateSummary>,
 }
 
 /// One duration of a speed series in `summary.json`.

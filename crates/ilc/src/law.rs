@@ -104,7 +104,7 @@ impl LearningGain {
 
 impl PointwiseGain {
     /// `Υ` (p × p) at sample `k`; `plant_gain` is the model's `∂h M⁻¹ A` there.
-    fn upsilon(
+    pub(crate) fn upsilon(
         &self,
         local: &Local,
         plant_gain: &DMatrix<f64>,
@@ -481,6 +481,9 @@ pub struct ModelBasedSample {
     pub input: DVector<f64>,
     /// What `input`'s tensions give, in `needed`'s coordinates: `(A P)⁺ A (u(input) − ū 1)`.
     pub delivered: DVector<f64>,
+    /// The actuator inputs of `input`: the tensions within the limits (N), or `input` itself
+    /// for direct actuation.
+    pub actuators: DVector<f64>,
 }
 
 /// Eq. (25) along the reference, `q_d` by [`LearningModel::desired_configurations_from`] the
@@ -490,7 +493,19 @@ pub fn model_based_inputs(
     reference: &Reference,
     start: &[f64],
 ) -> Result<Vec<ModelBasedSample>, LawError> {
-    let [qd, qdd, qddd] = model.desired_configurations_from(reference, start)?;
+    let desired = model.desired_configurations_from(reference, start)?;
+    model_based_inputs_along(model, reference, &desired)
+}
+
+/// [`model_based_inputs`] along `desired`, the `[q_d, q̇_d, q̈_d]` of
+/// [`LearningModel::desired_configurations_from`] (computed once by a caller that needs them
+/// too).
+pub fn model_based_inputs_along(
+    model: &LearningModel,
+    reference: &Reference,
+    desired: &[Vec<DVector<f64>>; 3],
+) -> Result<Vec<ModelBasedSample>, LawError> {
+    let [qd, qdd, qddd] = desired;
     let mut data = Data::<f64>::new(&model.model);
     let map = model.tension_map();
     let mut out = Vec::with_capacity(reference.len());
@@ -502,21 +517,39 @@ pub fn model_based_inputs(
             k,
             reference.time[k],
         )?;
-        let force = &local.mass * &qddd[k] + &local.bias_less_offset;
-        let inverse = pinv(&local.actuation, k, "A P")?;
-        let needed = &inverse * &force;
-        let (input, u) = match &map {
-            Some(map) => model.through_tensions(map, &local, &force, needed.clone()),
-            None => (needed.clone(), model.actuator_inputs(&needed).0),
-        };
-        let delivered = &inverse * (&local.tendon_actuation * (u - &model.input_offset));
-        out.push(ModelBasedSample {
-            needed,
-            input,
-            delivered,
-        });
+        out.push(model_based_sample(
+            model,
+            map.as_ref(),
+            &local,
+            &qddd[k],
+            k,
+        )?);
     }
     Ok(out)
+}
+
+/// Eq. (25) at one sample: `local` the model at `(q_d, q̇_d)`, `qddot` `q̈_d`.
+pub(crate) fn model_based_sample(
+    model: &LearningModel,
+    map: Option<&actuation::TensionMap>,
+    local: &Local,
+    qddot: &DVector<f64>,
+    k: usize,
+) -> Result<ModelBasedSample, LawError> {
+    let force = &local.mass * qddot + &local.bias_less_offset;
+    let inverse = pinv(&local.actuation, k, "A P")?;
+    let needed = &inverse * &force;
+    let (input, u) = match map {
+        Some(map) => model.through_tensions(map, local, &force, needed.clone()),
+        None => (needed.clone(), model.actuator_inputs(&needed).0),
+    };
+    let delivered = &inverse * (&local.tendon_actuation * (&u - &model.input_offset));
+    Ok(ModelBasedSample {
+        needed,
+        input,
+        delivered,
+        actuators: u,
+    })
 }
 
 /// `u_0` for the reference, `q_d` from the straight arm (`q = 0`) where `h` is nonlinear

@@ -25,6 +25,7 @@
 //! ← `learner` (Algorithm 1), and on the leaves `error`, `inverse` and `bend_chart`.
 
 mod bend_chart;
+mod certificate;
 mod error;
 mod inverse;
 mod law;
@@ -37,10 +38,15 @@ mod realisable;
 mod reference;
 mod trial_domain;
 
+pub use certificate::{
+    PathConditions, path_conditions, rest_equilibrium, rest_stiffness, smallest_eigenvalue,
+    static_stiffness,
+};
 pub use error::LawError;
 pub use law::{
     FeedbackTerms, InitialGuess, LearningGain, LearningLaw, ModelBasedSample, OutputGain,
     PointwiseGain, TrialDomainGain, Update, initial_guess, initial_guess_from, model_based_inputs,
+    model_based_inputs_along,
 };
 pub use learner::{
     IterationReport, LearnError, Learner, LearningOutcome, Session, StopMeasure, StopRule,

@@ -378,6 +378,36 @@ fn baseline_section(html: &mut String, summary: &Summary) {
     html.push_str("</section>\n");
 }
 
+/// The pre-flight certificate: a row per condition with its verdict, worst value and when.
+fn certificate_section(html: &mut String, summary: &Summary) {
+    let Some(certificate) = &summary.certificate else {
+        return;
+    };
+    let _ = writeln!(
+        html,
+        "<section id=\"certificate\"><h2>Certificate (before trial 0)</h2>\n<p>The paper's conditions on the model along the reference, for controller <code>{}</code>. They are sufficient, not necessary: a run may converge where one fails.</p>\n<table><tr><th>condition</th><th>source</th><th>verdict</th><th>measure</th><th>worst</th><th>at (s)</th><th>why</th></tr>",
+        escape(&certificate.controller)
+    );
+    for c in &certificate.conditions {
+        let _ = writeln!(
+            html,
+            "<tr class=\"verdict-{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            serde_json::to_value(c.verdict)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default(),
+            escape(&c.name),
+            escape(&c.source),
+            c.verdict.word(),
+            escape(&c.measure),
+            optional(c.value),
+            c.time.map_or("—".to_owned(), |t| format!("{t:.2}")),
+            escape(&c.detail)
+        );
+    }
+    html.push_str("</table></section>\n");
+}
+
 /// The page of a run: `summary` as it stands, the scenario file it came from and the SVG
 /// figures in `figure_dir` (a missing one is said on the page).
 pub fn render(summary: &Summary, scenario_path: &Path, figure_dir: &Path) -> String {
@@ -429,6 +459,7 @@ pub fn render(summary: &Summary, scenario_path: &Path, figure_dir: &Path) -> Str
         );
     }
     html.push_str("</header>\n");
+    certificate_section(&mut html, summary);
     figures_section(&mut html, figure_dir);
     runs_section(&mut html, summary);
     baseline_section(&mut html, summary);
@@ -540,6 +571,7 @@ mod tests {
             pd_error: None,
             complete: true,
             rig: None,
+            certificate: None,
         }
     }
 

@@ -345,26 +345,35 @@ impl Twin {
     /// The true plant's input-to-output-acceleration gain `∂ÿ/∂v = ∂y/∂q M⁻¹ A ∂u/∂v` at every
     /// recorded sample (away from saturation): what decides whether the learning contracts.
     pub fn input_gains(&self, record: &crate::TrialRecord) -> Result<Vec<DMatrix<f64>>, String> {
-        let m = self.model.inputs();
-        let du_dv = self.inputs.gain(m);
         let mut data = dynamics::Data::<f64>::new(&self.model);
-        let mut gains = Vec::with_capacity(record.time.len());
-        for k in 0..record.time.len() {
-            let (q, qdot) = (
-                record.plant_q[k].as_slice(),
-                record.plant_qdot[k].as_slice(),
-            );
-            dynamics::terms(&self.model, &mut data, q, qdot);
-            let chol = data.mass_matrix.clone().cholesky().ok_or_else(|| {
-                format!(
-                    "t = {:.3} s: the plant's mass matrix is singular",
-                    record.time[k]
+        (0..record.time.len())
+            .map(|k| {
+                self.input_gain_at(
+                    &mut data,
+                    (
+                        record.plant_q[k].as_slice(),
+                        record.plant_qdot[k].as_slice(),
+                    ),
+                    record.q[k].as_slice(),
                 )
-            })?;
-            let minv_a = chol.solve(&(&data.actuation * &du_dv));
-            gains.push(self.output_jacobian(q, record.q[k].as_slice()) * minv_a);
-        }
-        Ok(gains)
+                .map_err(|e| format!("t = {:.3} s: {e}", record.time[k]))
+            })
+            .collect()
+    }
+
+    /// `∂ÿ/∂v` at the plant state `(q, q̇)` (plant coordinates; `near`: `q` in the model's).
+    pub fn input_gain_at(
+        &self,
+        data: &mut dynamics::Data<f64>,
+        (q, qdot): (&[f64], &[f64]),
+        near: &[f64],
+    ) -> Result<DMatrix<f64>, String> {
+        let du_dv = self.inputs.gain(self.model.inputs());
+        dynamics::terms(&self.model, data, q, qdot);
+        let chol = (data.mass_matrix.clone().cholesky())
+            .ok_or_else(|| "the plant's mass matrix is singular".to_owned())?;
+        let minv_a = chol.solve(&(&data.actuation * &du_dv));
+        Ok(self.output_jacobian(q, near) * minv_a)
     }
 
     /// Indices `(segment, coordinate of θ)` of every `Pcc` bend, for the singularity check.

@@ -30,17 +30,18 @@ pub use softilc_experiment::{
     HardwareTarget, Identified, IdentifyRequest, InitialInput, MAX_ARRAY_TASKS, ModelReport,
     OUT_OF_REACH_FRACTION, OUTPUT_ERROR_ITERATIONS, Plan, ReportError, RigSetup, RunObserver,
     SLURM_SCRIPT, Scenario, Sensing, Silent, SlurmOptions, Sweep, SweepCell, SweepError,
-    SweepObserver, Target, TwinPlant, Validation, draw_samples, emit_slurm, emulated_arm, evaluate,
-    excite_on_hardware, load_scenario, load_sweep, out_of_reach, reference_reach, rig_setup,
-    tendon_drive,
+    SweepObserver, Target, TwinPlant, Validation, certify, draw_samples, emit_slurm, emulated_arm,
+    evaluate, excite_on_hardware, load_scenario, load_sweep, out_of_reach, reference_reach,
+    rig_setup, tendon_drive,
 };
 pub use softilc_files::{
-    AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, Distribution, EmulatorSummary,
-    FieldMap, IterationSummary, MonteCarloSummary, Overrides, Quantiles, Rig, RigSummary, Robot,
-    RobotFileError, RobotSpec, RunSummary, RunTraces, SWEEP_FIELDS, SamplesSpec, ScenarioError,
-    ScenarioSpec, SpeedPoint, SpeedSeriesSummary, Summary, SweepMeasure, SweepSpec, SweepSummary,
-    SweepValue, TimingSummary, TrialTrace, apply_override, cell_text, coordinate_names, load_rig,
-    load_robot, paper_rig, parse_rig, parse_robot, ron_files, wilson_interval,
+    AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, CertificateSummary,
+    ConditionSummary, Distribution, EmulatorSummary, FieldMap, IterationSummary, MonteCarloSummary,
+    Overrides, Quantiles, Rig, RigSummary, Robot, RobotFileError, RobotSpec, RunSummary, RunTraces,
+    SWEEP_FIELDS, SamplesSpec, ScenarioError, ScenarioSpec, SpeedPoint, SpeedSeriesSummary,
+    Summary, SweepMeasure, SweepSpec, SweepSummary, SweepValue, TendonMargin, TimingSummary,
+    TrialTrace, Verdict, apply_override, cell_text, coordinate_names, load_rig, load_robot,
+    paper_rig, parse_rig, parse_robot, ron_files, wilson_interval,
 };
 pub use softilc_report::{figures, write_results_index};
 
@@ -65,6 +66,8 @@ pub struct RunOptions {
     /// Write every trial's trace on the twin (`--no-traces` turns them off; the rig's are
     /// always written).
     pub traces: bool,
+    /// Refuse the run before trial 0 if a condition of its certificate fails (`--strict`).
+    pub strict: bool,
 }
 
 impl RunOptions {
@@ -77,6 +80,7 @@ impl RunOptions {
             interrupt: Arc::new(AtomicBool::new(false)),
             figures: true,
             traces: true,
+            strict: false,
         }
     }
 
@@ -86,6 +90,7 @@ impl RunOptions {
             hardware: self.hardware.clone(),
             interrupt: self.interrupt.clone(),
             traces: self.traces,
+            strict: self.strict,
         }
     }
 

@@ -64,6 +64,14 @@ enum Command {
         /// One JSON object per line instead of text (with `cost`, a relative run cost).
         #[arg(long)]
         json: bool,
+        /// Also evaluate the paper's conditions on the model along the reference (Prop. 1 at
+        /// rest and along q_d, Assumption 1's rank, Assumption 2's tensions, eq. (27)'s σ̄ on
+        /// the model and the true plant), each with a verdict.
+        #[arg(long)]
+        certify: bool,
+        /// With --certify: a failing condition fails the file (exit 1), for CI and hardware.
+        #[arg(long, requires = "certify")]
+        strict: bool,
     },
     /// List the robot files in a folder: degrees of freedom, inputs, tip position at rest.
     Robots {
@@ -232,6 +240,10 @@ enum Command {
         /// figures. A run on the rig always keeps them.
         #[arg(long)]
         no_traces: bool,
+        /// Refuse the run before trial 0 if a condition of its certificate fails (`softilc
+        /// check --certify` shows them); without, a failing condition is a warning.
+        #[arg(long)]
+        strict: bool,
         #[command(flatten)]
         hardware: HardwareArgs,
     },
@@ -516,9 +528,12 @@ struct ScenarioCheck {
     speed_series: usize,
     /// samples × trials × series × dof²: only to order runs, longest first.
     cost: usize,
+    /// With --certify: the paper's conditions, each with its verdict.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    certificate: Option<softilc::CertificateSummary>,
 }
 
-fn check(path: &std::path::Path) -> Result<ScenarioCheck> {
+fn check(path: &std::path::Path, certify: bool) -> Result<ScenarioCheck> {
     let s = softilc::load_scenario(path)?;
     // The plans `softilc run` builds before its first trial: on the twin (the rig's are its
     // first controller's), at each duration of a speed series.
@@ -545,6 +560,7 @@ fn check(path: &std::path::Path) -> Result<ScenarioCheck> {
         max_iterations: s.spec.stop.max_iterations,
         speed_series: s.spec.speed_series.len(),
         cost: samples * trials * series * dof * dof,
+        certificate: certify.then(|| softilc::certify(&s, &plan)),
     })
 }
 
@@ -572,7 +588,12 @@ fn robots(folder: &std::path::Path) -> Result<()> {
 fn run(cli: Cli) -> Result<softilc::Outcome> {
     let done = |result: Result<()>| result.map(|()| softilc::Outcome::Done);
     match cli.command {
-        Command::Check { scenarios, json } => done(check_all(&scenarios, json)),
+        Command::Check {
+            scenarios,
+            json,
+            certify,
+            strict,
+        } => done(check_all(&scenarios, json, certify, strict)),
         Command::Robots { folder } => done(robots(&folder)),
         Command::Index {
             markdown,
@@ -715,6 +736,7 @@ fn run(cli: Cli) -> Result<softilc::Outcome> {
             quiet,
             no_figures,
             no_traces,
+            strict,
             hardware,
         } => run_scenario(
             &scenario,
@@ -723,33 +745,55 @@ fn run(cli: Cli) -> Result<softilc::Outcome> {
                 quiet,
                 figures: !no_figures,
                 traces: !no_traces,
+                strict,
             },
             &hardware,
         ),
     }
 }
 
-/// `softilc check`: every file checked, the failures counted.
-fn check_all(scenarios: &[PathBuf], json: bool) -> Result<()> {
+/// `softilc check`: every file checked (and certified, if asked), the failures counted.
+fn check_all(scenarios: &[PathBuf], json: bool, certify: bool, strict: bool) -> Result<()> {
     let mut failed = 0;
     for path in scenarios {
-        match check(path) {
-            Ok(c) if json => out!(
-                "{}",
-                serde_json::to_string(&c).context("serialising the check")?
-            ),
-            Ok(c) => out!(
-                "{}: ok: {} on {} ({} dof, {} inputs), {} samples, {} controller(s){} × {} trials",
-                c.file,
-                c.scenario,
-                c.robot,
-                c.dof,
-                c.inputs,
-                c.samples,
-                c.controllers,
-                if c.baseline { " and PD" } else { "" },
-                c.max_iterations
-            ),
+        match check(path, certify) {
+            Ok(c) => {
+                if json {
+                    out!(
+                        "{}",
+                        serde_json::to_string(&c).context("serialising the check")?
+                    );
+                } else {
+                    out!(
+                        "{}: ok: {} on {} ({} dof, {} inputs), {} samples, {} controller(s){} × {} trials",
+                        c.file,
+                        c.scenario,
+                        c.robot,
+                        c.dof,
+                        c.inputs,
+                        c.samples,
+                        c.controllers,
+                        if c.baseline { " and PD" } else { "" },
+                        c.max_iterations
+                    );
+                    if let Some(certificate) = &c.certificate {
+                        out!(
+                            "{}: {}\n{}",
+                            c.file,
+                            certificate.line(),
+                            certificate.text().trim_end()
+                        );
+                    }
+                }
+                let failing = c.certificate.as_ref().map_or(0, |k| k.failing().len());
+                if strict && failing > 0 {
+                    failed += 1;
+                    eprintln!(
+                        "error: {}: --strict: {failing} condition(s) of the certificate fail",
+                        c.file
+                    );
+                }
+            }
             Err(e) => {
                 failed += 1;
                 eprintln!("error: {e:#}");
@@ -996,6 +1040,7 @@ struct RunFlags {
     quiet: bool,
     figures: bool,
     traces: bool,
+    strict: bool,
 }
 
 /// `softilc run`: a scenario (or its speed series) on the twin or the rig.
@@ -1009,6 +1054,7 @@ fn run_scenario(
         quiet,
         figures,
         traces,
+        strict,
     } = flags;
     let scenario = softilc::load_scenario(file)?;
     let target = hardware.target()?;
@@ -1027,6 +1073,7 @@ fn run_scenario(
         interrupt,
         figures,
         traces,
+        strict,
     };
     if !scenario.spec.speed_series.is_empty() {
         let series = softilc::run_speed_series(&scenario, &options)?;

@@ -1,0 +1,120 @@
+//! The pre-flight certificate: the paper's conditions evaluated on the learning model along
+//! the reference before any trial, each with a verdict (`summary.json`'s `certificate`,
+//! `softilc check --certify`).
+
+use serde::{Deserialize, Serialize};
+
+/// What a condition came to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// It holds everywhere it was evaluated.
+    Holds,
+    /// It fails somewhere (`time` says where). The conditions are sufficient, not necessary:
+    /// a run may converge anyway.
+    Fails,
+    /// It does not apply to this scenario (`detail` says why).
+    NotApplicable,
+}
+
+impl Verdict {
+    /// `holds`, `FAILS`, `n/a`.
+    pub fn word(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::Fails => "FAILS",
+            Verdict::NotApplicable => "n/a",
+        }
+    }
+}
+
+/// One condition of the certificate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConditionSummary {
+    /// What it is, e.g. `stability at rest`.
+    pub name: String,
+    /// Where the paper states it, e.g. `Prop. 1, eq. (6)`.
+    pub source: String,
+    /// The quantity measured, e.g. `λ_min ∂q(Kq + G)`.
+    pub measure: String,
+    /// Holds, fails, or does not apply.
+    pub verdict: Verdict,
+    /// The worst value of the measure (its unit in `measure`), where one was evaluated.
+    pub value: Option<f64>,
+    /// When along the reference the worst value is (s).
+    pub time: Option<f64>,
+    /// One sentence: what was found, or why it does not apply.
+    pub detail: String,
+}
+
+/// A tendon's margin to its tension bounds over eq. (25)'s input (Assumption 2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TendonMargin {
+    /// Tendon (actuator input) index.
+    pub tendon: usize,
+    /// The smallest distance to a bound (N); negative: the input needs this much beyond it.
+    pub margin: f64,
+    /// When (s).
+    pub time: f64,
+    /// The tension asked for then (N).
+    pub tension: f64,
+}
+
+/// The certificate of a scenario's own controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CertificateSummary {
+    /// The controller it was evaluated for (`ilc`: the scenario's own).
+    pub controller: String,
+    /// Every condition, in the paper's order.
+    pub conditions: Vec<ConditionSummary>,
+    /// Assumption 2 per tendon (empty for direct actuation).
+    pub tendons: Vec<TendonMargin>,
+}
+
+impl CertificateSummary {
+    /// The conditions that fail.
+    pub fn failing(&self) -> Vec<&ConditionSummary> {
+        (self.conditions.iter())
+            .filter(|c| c.verdict == Verdict::Fails)
+            .collect()
+    }
+
+    /// In one line: `certificate: stability at rest holds, …, contraction on the model FAILS
+    /// (1.31 at 2.40 s)`.
+    pub fn line(&self) -> String {
+        let parts: Vec<String> = (self.conditions.iter())
+            .map(|c| match (c.verdict, c.value, c.time) {
+                (Verdict::Fails, Some(v), Some(t)) => {
+                    format!("{} FAILS ({} at {t:.2} s)", c.name, crate::short_number(v))
+                }
+                (Verdict::Fails, Some(v), None) => {
+                    format!("{} FAILS ({})", c.name, crate::short_number(v))
+                }
+                (verdict, _, _) => format!("{} {}", c.name, verdict.word()),
+            })
+            .collect();
+        format!("certificate: {}", parts.join(", "))
+    }
+
+    /// A line per condition: verdict, name, source, worst value and when, and why.
+    pub fn text(&self) -> String {
+        let mut text = String::new();
+        for c in &self.conditions {
+            let at = match (c.value, c.time) {
+                (Some(v), Some(t)) => {
+                    format!(" {} = {} at {t:.2} s;", c.measure, crate::short_number(v))
+                }
+                (Some(v), None) => format!(" {} = {};", c.measure, crate::short_number(v)),
+                _ => String::new(),
+            };
+            text.push_str(&format!(
+                "  {:<5} {} ({}):{at} {}\n",
+                c.verdict.word(),
+                c.name,
+                c.source,
+                c.detail
+            ));
+        }
+        text
+    }
+}

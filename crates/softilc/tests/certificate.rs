@@ -1,0 +1,343 @@
+//! The pre-flight certificate: every shipped scenario certifies; four constructed scenarios
+//! each fail the condition they were built to fail (and the weak arm does collapse); the
+//! certificate is in a run's summary, said before trial 0, and `--strict` refuses.
+
+use softilc::{CertificateSummary, Verdict, certify, load_scenario};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("softilc-cert-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn certificate_of(path: &Path) -> CertificateSummary {
+    let scenario = load_scenario(path).unwrap_or_else(|e| panic!("{e}"));
+    let plan = scenario.plan(softilc::Target::Twin).expect("plan");
+    certify(&scenario, &plan)
+}
+
+fn verdict(c: &CertificateSummary, name: &str) -> Verdict {
+    c.conditions
+        .iter()
+        .find(|c| c.name == name)
+        .unwrap_or_else(|| panic!("no condition {name}"))
+        .verdict
+}
+
+/// The conditions other than `except` hold or do not apply.
+fn only_fails(c: &CertificateSummary, except: &[&str]) {
+    for condition in &c.conditions {
+        let expected = except.contains(&condition.name.as_str());
+        assert_eq!(
+            condition.verdict == Verdict::Fails,
+            expected,
+            "{}: {:?} ({})\n{}",
+            condition.name,
+            condition.verdict,
+            condition.detail,
+            c.text()
+        );
+    }
+}
+
+#[test]
+fn every_shipped_scenario_certifies() {
+    let mut files = softilc::ron_files(&repo().join("scenarios")).expect("scenarios");
+    files.sort();
+    for file in files {
+        let c = certificate_of(&file);
+        assert_eq!(c.conditions.len(), 6, "{}", file.display());
+        println!("{}: {}", file.display(), c.line());
+        // Prop. 1 holds on every shipped arm: they hang, or are stiff enough upright.
+        assert_eq!(
+            verdict(&c, "stability at rest"),
+            Verdict::Holds,
+            "{}",
+            c.text()
+        );
+        assert_eq!(
+            verdict(&c, "relative degree 2"),
+            Verdict::Holds,
+            "{}",
+            c.text()
+        );
+    }
+}
+
+/// A one-segment ΔPCC arm, tendon-driven, `gravity_z` along its base z (−9.81: upright).
+fn arm(dir: &Path, name: &str, kappa: f64, payload: f64, gravity_z: f64, actuation: &str) {
+    arm_damped(dir, name, (kappa, 5.0), payload, gravity_z, actuation);
+}
+
+/// The same with its bending stiffness and damping `(κ, d)`.
+fn arm_damped(
+    dir: &Path,
+    name: &str,
+    (kappa, d): (f64, f64),
+    payload: f64,
+    gravity_z: f64,
+    actuation: &str,
+) {
+    let payloads = if payload > 0.0 {
+        format!("payloads: [(mass: {payload})],")
+    } else {
+        String::new()
+    };
+    std::fs::write(
+        dir.join(format!("{name}.ron")),
+        format!(
+            r#"Robot(
+    name: "{name}",
+    gravity: (0.0, 0.0, {gravity_z}),
+    segments: [(parametrization: DeltaPcc(d_delta: 1.0), length: 0.098, mass: 1.0,
+                inertia: (3e-4, 3e-4, 0.0), kappa: {kappa}, kappa_dl: 10000.0, d: {d}, d_dl: 100.0)],
+    {payloads}
+    actuation: {actuation},
+    output: Identity,
+)"#
+        ),
+    )
+    .expect("robot");
+}
+
+const TENDONS: &str = "TipTendons(radius: 0.05, angles_deg: [0.0, 90.0, 180.0, 270.0])";
+
+/// A gentle motion within the tendons' reach (Track's, on the shipped limits, is not: its δL
+/// needs less compression than its bends take).
+const TRACK: &str =
+    "MinimumJerk(from: [0.0, 0.0, -0.002], to: [0.05, 0.02, -0.003], duration: 5.0)";
+
+/// A scenario on `robot` tracking Track's motion; `controller` its controller's fields.
+fn scenario(dir: &Path, name: &str, robot: &str, controller: &str, plant: &str) -> PathBuf {
+    scenario_with(dir, name, robot, controller, plant, TRACK)
+}
+
+fn scenario_with(
+    dir: &Path,
+    name: &str,
+    robot: &str,
+    controller: &str,
+    plant: &str,
+    reference: &str,
+) -> PathBuf {
+    let path = dir.join(format!("{name}-scenario.ron"));
+    std::fs::write(
+        &path,
+        format!(
+            r#"Scenario(
+    name: "{name}",
+    robot: "{robot}.ron",
+    plant: ({plant}),
+    reference: {reference},
+    controller: ({controller}),
+    stop: (tolerance: 0.005, max_iterations: 3),
+)"#
+        ),
+    )
+    .expect("scenario");
+    path
+}
+
+#[test]
+fn a_soft_arm_too_weak_for_its_payload_fails_proposition_1_and_collapses() {
+    let dir = temp_dir("weak");
+    // Lightly damped (d = 0.5), so that the fall shows within seconds.
+    arm_damped(&dir, "weak", (0.2, 0.5), 1.0, -9.81, TENDONS);
+    arm_damped(&dir, "stiff", (10.0, 0.5), 1.0, -9.81, TENDONS);
+    let weak = certificate_of(&scenario(&dir, "weak", "weak", "initial_guess: Zero", ""));
+    only_fails(
+        &weak,
+        &["stability at rest", "stability along the reference"],
+    );
+    let stiff = certificate_of(&scenario(&dir, "stiff", "stiff", "initial_guess: Zero", ""));
+    assert_eq!(
+        verdict(&stiff, "stability at rest"),
+        Verdict::Holds,
+        "{}",
+        stiff.text()
+    );
+    // The simulated arms upright and straight with no learned input (the pre-tension
+    // only), nudged by 0.01 rad: the weak one falls, the stiff one stays up.
+    let fall = |name: &str| {
+        let s = load_scenario(&scenario_with(
+            &dir,
+            &format!("{name}-nudged"),
+            name,
+            "initial_guess: Zero",
+            "initial_error: [0.01, 0.0, 0.0]",
+            "Constant(from: [0.0, 0.0, 0.0], value: [0.0, 0.0, 0.0], duration: 10.0)",
+        ))
+        .expect("scenario");
+        let plan = s.plan(softilc::Target::Twin).expect("plan");
+        let zero = vec![nalgebra::DVector::zeros(plan.model.controls()); plan.reference.len()];
+        match plan.twin.run_trial(0, &zero, None) {
+            Ok(trial) => trial.q.iter().map(|q| q[0].abs()).fold(0.0, f64::max),
+            Err(_) => f64::INFINITY,
+        }
+    };
+    let (weak_bend, stiff_bend) = (fall("weak"), fall("stiff"));
+    // The nudge grows tenfold within the 10 s in the weak arm (|λ_min| ≈ 0.2 N·m/rad against
+    // d = 0.5: a time constant of about 2.5 s), and dies out in the stiff one.
+    assert!(weak_bend > 0.1, "the weak arm falls: max |Δx| {weak_bend}");
+    assert!(
+        stiff_bend < 0.02,
+        "the stiff arm stays up: max |Δx| {stiff_bend}"
+    );
+}
+
+#[test]
+fn an_output_the_actuation_cannot_reach_fails_assumption_1() {
+    let dir = temp_dir("rank");
+    // Direct actuation on Δx and Δy only: nothing drives δL.
+    arm(
+        &dir,
+        "no-dl",
+        10.0,
+        0.0,
+        9.81,
+        "Direct(matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])",
+    );
+    let c = certificate_of(&scenario(&dir, "no-dl", "no-dl", "initial_guess: Zero", ""));
+    only_fails(&c, &["relative degree 2"]);
+}
+
+#[test]
+fn a_reference_beyond_the_tension_limits_fails_assumption_2() {
+    let dir = temp_dir("limits");
+    arm(&dir, "rig", 10.0, 0.0, 9.81, TENDONS);
+    let c = certificate_of(&scenario(
+        &dir,
+        "weak-tendons",
+        "rig",
+        "initial_guess: Zero, tension_limits: (0.1, 8.0)",
+        "",
+    ));
+    only_fails(&c, &["feasible input"]);
+    // The nearest tensions hold some tendon at its bound.
+    assert!(
+        c.tendons.iter().any(|t| t.margin.abs() < 1e-9),
+        "{:?}",
+        c.tendons
+    );
+    // With the shipped limits the same reference is within reach.
+    let shipped = certificate_of(&scenario(&dir, "rig", "rig", "initial_guess: Zero", ""));
+    assert_eq!(
+        verdict(&shipped, "feasible input"),
+        Verdict::Holds,
+        "{}",
+        shipped.text()
+    );
+}
+
+#[test]
+fn the_papers_eq_34_gain_fails_eq_27() {
+    let dir = temp_dir("paper");
+    arm(&dir, "rig", 10.0, 0.0, 9.81, TENDONS);
+    let c = certificate_of(&scenario(
+        &dir,
+        "paper",
+        "rig",
+        "gain: Paper(zeta: 0.5), kp: 25.0, kv: 1.0, acceleration_weight: 1.0, initial_guess: Zero",
+        "",
+    ));
+    only_fails(&c, &["contraction on the model"]);
+    let sigma = c.conditions[4].value.expect("σ̄");
+    assert!(sigma > 1.0, "{sigma}");
+    // ModelInverse with ζ = 0.5 is eq. (27) by construction: σ̄ = 1 − ζ.
+    let inverse = certificate_of(&scenario(
+        &dir,
+        "inverse",
+        "rig",
+        "gain: ModelInverse(zeta: 0.5), acceleration_weight: 1.0, initial_guess: Zero",
+        "",
+    ));
+    let s = inverse.conditions[4].value.expect("σ̄");
+    assert!((s - 0.5).abs() < 1e-9, "{s}");
+    assert_eq!(
+        verdict(&inverse, "contraction on the model"),
+        Verdict::Holds
+    );
+}
+
+#[test]
+fn a_run_says_its_certificate_and_strict_refuses_a_failing_one() {
+    let dir = temp_dir("run");
+    arm(&dir, "rig", 10.0, 0.0, 9.81, TENDONS);
+    let file = scenario(
+        &dir,
+        "weak-tendons",
+        "rig",
+        "initial_guess: Zero, tension_limits: (0.1, 8.0)",
+        "",
+    );
+    let softilc = |args: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_softilc"))
+            .args(args)
+            .output()
+            .expect("runs")
+    };
+    let out = dir.join("out");
+    let run = softilc(&[
+        "run".as_ref(),
+        file.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    let line = stderr
+        .lines()
+        .position(|l| l.contains("certificate:"))
+        .expect("a certificate line");
+    let first_trial = stderr
+        .lines()
+        .position(|l| l.contains("j =  0"))
+        .expect("trial 0");
+    assert!(line < first_trial, "{stderr}");
+    assert!(stderr.contains("feasible input FAILS"), "{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(summary["certificate"]["conditions"][3]["verdict"], "fails");
+    let page = std::fs::read_to_string(out.join("index.html")).expect("page");
+    assert!(
+        page.contains("id=\"certificate\"") && page.contains("<td>feasible input</td>"),
+        "the page's certificate table"
+    );
+    // --strict: refused before any trial, the reason on stderr.
+    let strict = softilc(&[
+        "run".as_ref(),
+        file.as_os_str(),
+        "--out".as_ref(),
+        dir.join("strict").as_os_str(),
+        "--strict".as_ref(),
+    ]);
+    assert_eq!(strict.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&strict.stderr);
+    assert!(
+        text.contains("--strict") && text.contains("feasible input"),
+        "{text}"
+    );
+    assert!(!dir.join("strict/summary.json").exists(), "no trial ran");
+    // softilc check --certify prints it; --strict fails the file.
+    let check = softilc(&["check".as_ref(), file.as_os_str(), "--certify".as_ref()]);
+    assert!(check.status.success());
+    let text = String::from_utf8_lossy(&check.stdout);
+    assert!(
+        text.contains("FAILS feasible input (Assumption 2)"),
+        "{text}"
+    );
+    let strict = softilc(&[
+        "check".as_ref(),
+        file.as_os_str(),
+        "--certify".as_ref(),
+        "--strict".as_ref(),
+    ]);
+    assert_eq!(strict.status.code(), Some(1));
+}
