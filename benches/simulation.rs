@@ -127,7 +127,7 @@ fn simulation_benches(c: &mut Criterion) {
     });
     group.finish();
 
-    // The pre-flight certificate of the longest shipped scenario (Back&ForthX2, 10 s) against
+    // The pre-flight certificate of the longest shipped scenario (Back&ForthX2, 30 s) against
     // one trial of it under its first input: the certificate must cost less than a trial.
     let s = scenario("back-and-forth");
     let plan = s.plan(softilc::Target::Twin).expect("plan");

@@ -520,6 +520,33 @@ fn run_on_rig(
     results
 }
 
+/// `--strict`: an error naming every condition of `certificate` that fails or could not be
+/// evaluated, before any trial.
+pub(crate) fn refuse_if_strict(
+    scenario: &Scenario,
+    certificate: &CertificateSummary,
+) -> Result<()> {
+    let refused: Vec<String> = (certificate.refused().iter())
+        .map(|c| {
+            format!(
+                "{} ({}) {}: {}",
+                c.name,
+                c.source,
+                c.verdict.word(),
+                c.detail
+            )
+        })
+        .collect();
+    if refused.is_empty() {
+        return Ok(());
+    }
+    anyhow::bail!(
+        "{}: --strict: the certificate does not hold before trial 0: {}",
+        scenario.spec.name,
+        refused.join("; ")
+    )
+}
+
 /// Runs every controller of `scenario` (and the PD baseline), writing `summary.json` and
 /// `traces/CONTROLLER/iteration-NN.csv` into `options.out` as each trial ends. Once the plan's
 /// parts are built, `observer` hears of every trial and of the end, also when the run stops
@@ -542,15 +569,8 @@ pub fn run_scenario(
         scenario.spec.name,
         certificate.line()
     ));
-    if options.strict && !certificate.failing().is_empty() {
-        let failing: Vec<String> = (certificate.failing().iter())
-            .map(|c| format!("{} ({}): {}", c.name, c.source, c.detail))
-            .collect();
-        anyhow::bail!(
-            "{}: --strict: the certificate fails before trial 0: {}",
-            scenario.spec.name,
-            failing.join("; ")
-        );
+    if options.strict {
+        refuse_if_strict(scenario, certificate)?;
     }
     let state = Mutex::new(State {
         summary: setup.empty_summary(),

@@ -30,8 +30,13 @@ pub fn run_speed_series(
         .iter()
         .map(|&d| scenario.with_duration(d).map(|s| (d, s)))
         .collect::<Result<_, _>>()?;
-    for (_, s) in &retimed {
-        s.plan(Target::on_hardware(options.hardware.is_some()))?;
+    for (duration, s) in &retimed {
+        let plan = s.plan(Target::on_hardware(options.hardware.is_some()))?;
+        // --strict refuses the whole series before any trial, whichever duration fails.
+        if options.strict {
+            crate::run::refuse_if_strict(s, &crate::certify::certify(s, &plan))
+                .map_err(|e| e.context(format!("t_f = {duration} s")))?;
+        }
     }
     let mut failures = Vec::new();
     for (duration, retimed) in retimed {

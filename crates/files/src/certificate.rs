@@ -15,6 +15,9 @@ pub enum Verdict {
     Fails,
     /// It does not apply to this scenario (`detail` says why).
     NotApplicable,
+    /// It could not be evaluated (`detail` says what failed): not a pass, so `--strict`
+    /// refuses it.
+    Unknown,
 }
 
 impl Verdict {
@@ -24,6 +27,7 @@ impl Verdict {
             Verdict::Holds => "holds",
             Verdict::Fails => "FAILS",
             Verdict::NotApplicable => "n/a",
+            Verdict::Unknown => "UNKNOWN",
         }
     }
 }
@@ -52,11 +56,12 @@ pub struct ConditionSummary {
 pub struct TendonMargin {
     /// Tendon (actuator input) index.
     pub tendon: usize,
-    /// The smallest distance to a bound (N); negative: the input needs this much beyond it.
+    /// The smallest distance to a bound (N) of the tensions that give eq. (25)'s wrench, or
+    /// come nearest to it within the bounds: ≥ 0, and 0 where the tendon sits at a bound.
     pub margin: f64,
     /// When (s).
     pub time: f64,
-    /// The tension asked for then (N).
+    /// Its tension then (N).
     pub tension: f64,
 }
 
@@ -79,13 +84,24 @@ impl CertificateSummary {
             .collect()
     }
 
+    /// What `--strict` refuses: the conditions that fail or could not be evaluated.
+    pub fn refused(&self) -> Vec<&ConditionSummary> {
+        (self.conditions.iter())
+            .filter(|c| matches!(c.verdict, Verdict::Fails | Verdict::Unknown))
+            .collect()
+    }
+
     /// In one line: `certificate: stability at rest holds, …, contraction on the model FAILS
     /// (1.31 at 2.40 s)`.
     pub fn line(&self) -> String {
         let parts: Vec<String> = (self.conditions.iter())
             .map(|c| match (c.verdict, c.value, c.time) {
                 (Verdict::Fails, Some(v), Some(t)) => {
-                    format!("{} FAILS ({} at {t:.2} s)", c.name, crate::short_number(v))
+                    format!(
+                        "{} FAILS ({}, worst at {t:.2} s)",
+                        c.name,
+                        crate::short_number(v)
+                    )
                 }
                 (Verdict::Fails, Some(v), None) => {
                     format!("{} FAILS ({})", c.name, crate::short_number(v))

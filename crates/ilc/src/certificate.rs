@@ -97,8 +97,9 @@ pub struct PathConditions {
     /// `σ_max(∂h M⁻¹ A P)` there: what `input_gain` is small against.
     pub input_gain_largest: Vec<f64>,
     /// Eq. (27)'s `σ̄_k = ‖I − w Υ ∂h M⁻¹ A P‖₂` of a pointwise law at `q_d` (`w` its
-    /// acceleration weight, 1 in the paper; the σ̄ a run reports); `None` for a trial-domain
-    /// law, which has no pointwise `Υ`.
+    /// acceleration weight, 1 in the paper; a run evaluates the same at each trial's measured
+    /// `q`); NaN where `Υ` is undefined; `None` for a trial-domain law, which has no pointwise
+    /// `Υ`.
     pub contraction: Vec<Option<f64>>,
     /// The same with each `plant_gains[k]` in place of the model's `∂h M⁻¹ A P`.
     pub plant_contraction: Vec<Option<f64>>,
@@ -150,15 +151,20 @@ pub fn path_conditions(
         out.input_gain_largest.push(singular.max());
         let (model_sigma, plant_sigma) = match &law.gain {
             LearningGain::Pointwise(pointwise) => {
-                let upsilon =
-                    pointwise.upsilon(&local, &gain, inertia_bound, law.inverse_damping, k)?;
-                let sigma = |g: &DMatrix<f64>| {
-                    (&identity - &upsilon * g * law.acceleration_weight)
-                        .singular_values()
-                        .max()
-                };
-                let plant = plant_gains.and_then(|g| g.get(k)).map(sigma);
-                (Some(sigma(&gain)), plant)
+                let plant = plant_gains.and_then(|g| g.get(k));
+                // Where Υ is undefined σ̄ is NaN (the caller says so), and the other
+                // conditions stand.
+                match pointwise.upsilon(&local, &gain, inertia_bound, law.inverse_damping, k) {
+                    Ok(upsilon) => {
+                        let sigma = |g: &DMatrix<f64>| {
+                            (&identity - &upsilon * g * law.acceleration_weight)
+                                .singular_values()
+                                .max()
+                        };
+                        (Some(sigma(&gain)), plant.map(sigma))
+                    }
+                    Err(_) => (Some(f64::NAN), plant.map(|_| f64::NAN)),
+                }
             }
             LearningGain::TrialDomain(_) => (None, None),
         };

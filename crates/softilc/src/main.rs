@@ -531,6 +531,9 @@ struct ScenarioCheck {
     /// With --certify: the paper's conditions, each with its verdict.
     #[serde(skip_serializing_if = "Option::is_none")]
     certificate: Option<softilc::CertificateSummary>,
+    /// With --certify: the conditions --strict refuses at a speed series' other durations.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    refused_in_series: Vec<String>,
 }
 
 fn check(path: &std::path::Path, certify: bool) -> Result<ScenarioCheck> {
@@ -538,8 +541,15 @@ fn check(path: &std::path::Path, certify: bool) -> Result<ScenarioCheck> {
     // The plans `softilc run` builds before its first trial: on the twin (the rig's are its
     // first controller's), at each duration of a speed series.
     let plan = s.plan(softilc::Target::Twin)?;
+    // With --certify, what --strict refuses at any duration of a speed series, too.
+    let mut refused = Vec::new();
     for &duration in &s.spec.speed_series {
-        s.with_duration(duration)?.plan(softilc::Target::Twin)?;
+        let retimed = s.with_duration(duration)?;
+        let retimed_plan = retimed.plan(softilc::Target::Twin)?;
+        if certify {
+            let c = softilc::certify(&retimed, &retimed_plan);
+            refused.extend((c.refused().iter()).map(|r| format!("t_f = {duration} s: {}", r.name)));
+        }
     }
     // As many as a trial has (both ends of the reference included).
     let samples = plan.reference.len();
@@ -561,6 +571,7 @@ fn check(path: &std::path::Path, certify: bool) -> Result<ScenarioCheck> {
         speed_series: s.spec.speed_series.len(),
         cost: samples * trials * series * dof * dof,
         certificate: certify.then(|| softilc::certify(&s, &plan)),
+        refused_in_series: refused,
     })
 }
 
@@ -785,12 +796,17 @@ fn check_all(scenarios: &[PathBuf], json: bool, certify: bool, strict: bool) -> 
                         );
                     }
                 }
-                let failing = c.certificate.as_ref().map_or(0, |k| k.failing().len());
-                if strict && failing > 0 {
+                let refused = c.certificate.as_ref().map_or(0, |k| k.refused().len())
+                    + c.refused_in_series.len();
+                if strict && refused > 0 {
                     failed += 1;
                     eprintln!(
-                        "error: {}: --strict: {failing} condition(s) of the certificate fail",
-                        c.file
+                        "error: {}: --strict: {refused} condition(s) of the certificate fail or could not be evaluated{}",
+                        c.file,
+                        match c.refused_in_series.as_slice() {
+                            [] => String::new(),
+                            series => format!(" ({})", series.join(", ")),
+                        }
                     );
                 }
             }

@@ -23,18 +23,22 @@ fn certificate_of(path: &Path) -> CertificateSummary {
     certify(&scenario, &plan)
 }
 
-fn verdict(c: &CertificateSummary, name: &str) -> Verdict {
+fn named<'a>(c: &'a CertificateSummary, name: &str) -> &'a softilc::ConditionSummary {
     c.conditions
         .iter()
         .find(|c| c.name == name)
         .unwrap_or_else(|| panic!("no condition {name}"))
-        .verdict
 }
 
-/// The conditions other than `except` hold or do not apply.
+fn verdict(c: &CertificateSummary, name: &str) -> Verdict {
+    named(c, name).verdict
+}
+
+/// The conditions in `except` fail; every other one holds or does not apply (none unknown).
 fn only_fails(c: &CertificateSummary, except: &[&str]) {
     for condition in &c.conditions {
         let expected = except.contains(&condition.name.as_str());
+        assert_ne!(condition.verdict, Verdict::Unknown, "{}", c.text());
         assert_eq!(
             condition.verdict == Verdict::Fails,
             expected,
@@ -47,8 +51,10 @@ fn only_fails(c: &CertificateSummary, except: &[&str]) {
     }
 }
 
+/// Every shipped scenario certifies: Prop. 1 and Assumption 1 hold on all of them, nothing is
+/// unknown, and Assumption 2 fails exactly on the tendon-driven ones (docs/learning.md's table).
 #[test]
-fn every_shipped_scenario_certifies() {
+fn every_shipped_scenario_certifies_as_docs_learning_md_tables_it() {
     let mut files = softilc::ron_files(&repo().join("scenarios")).expect("scenarios");
     files.sort();
     for file in files {
@@ -56,17 +62,29 @@ fn every_shipped_scenario_certifies() {
         assert_eq!(c.conditions.len(), 6, "{}", file.display());
         println!("{}: {}", file.display(), c.line());
         // Prop. 1 holds on every shipped arm: they hang, or are stiff enough upright.
-        assert_eq!(
-            verdict(&c, "stability at rest"),
-            Verdict::Holds,
+        for name in [
+            "stability at rest",
+            "stability along the reference",
+            "relative degree 2",
+        ] {
+            assert_eq!(verdict(&c, name), Verdict::Holds, "{}", c.text());
+        }
+        assert!(
+            c.conditions.iter().all(|k| k.verdict != Verdict::Unknown),
             "{}",
             c.text()
         );
+        // Tendons that only pull cannot give the δL each bend compresses: every tendon
+        // scenario's reference is partly out of reach; direct actuation has no bounds.
+        let expected = match c.tendons.is_empty() {
+            true => Verdict::NotApplicable,
+            false => Verdict::Fails,
+        };
+        assert_eq!(verdict(&c, "feasible input"), expected, "{}", c.text());
+        // The shipped default laws have no acceleration term, or are trial-domain laws.
         assert_eq!(
-            verdict(&c, "relative degree 2"),
-            Verdict::Holds,
-            "{}",
-            c.text()
+            verdict(&c, "contraction on the model"),
+            Verdict::NotApplicable
         );
     }
 }
@@ -248,7 +266,7 @@ fn the_papers_eq_34_gain_fails_eq_27() {
         "",
     ));
     only_fails(&c, &["contraction on the model"]);
-    let sigma = c.conditions[4].value.expect("σ̄");
+    let sigma = named(&c, "contraction on the model").value.expect("σ̄");
     assert!(sigma > 1.0, "{sigma}");
     // ModelInverse with ζ = 0.5 is eq. (27) by construction: σ̄ = 1 − ζ.
     let inverse = certificate_of(&scenario(
@@ -258,7 +276,9 @@ fn the_papers_eq_34_gain_fails_eq_27() {
         "gain: ModelInverse(zeta: 0.5), acceleration_weight: 1.0, initial_guess: Zero",
         "",
     ));
-    let s = inverse.conditions[4].value.expect("σ̄");
+    let s = named(&inverse, "contraction on the model")
+        .value
+        .expect("σ̄");
     assert!((s - 0.5).abs() < 1e-9, "{s}");
     assert_eq!(
         verdict(&inverse, "contraction on the model"),
@@ -304,7 +324,14 @@ fn a_run_says_its_certificate_and_strict_refuses_a_failing_one() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
             .expect("json");
-    assert_eq!(summary["certificate"]["conditions"][3]["verdict"], "fails");
+    let conditions = summary["certificate"]["conditions"]
+        .as_array()
+        .expect("conditions");
+    let feasible = conditions
+        .iter()
+        .find(|c| c["name"] == "feasible input")
+        .expect("A2");
+    assert_eq!(feasible["verdict"], "fails");
     let page = std::fs::read_to_string(out.join("index.html")).expect("page");
     assert!(
         page.contains("id=\"certificate\"") && page.contains("<td>feasible input</td>"),
@@ -325,6 +352,36 @@ fn a_run_says_its_certificate_and_strict_refuses_a_failing_one() {
         "{text}"
     );
     assert!(!dir.join("strict/summary.json").exists(), "no trial ran");
+    // A speed series is refused whole, before any trial at any duration.
+    let text = std::fs::read_to_string(&file).expect("scenario");
+    let series = dir.join("series-scenario.ron");
+    std::fs::write(
+        &series,
+        text.replace(
+            "name: \"weak-tendons\",",
+            "name: \"series\", speed_series: [5.0, 2.5],",
+        ),
+    )
+    .expect("series");
+    let refused = softilc(&[
+        "run".as_ref(),
+        series.as_os_str(),
+        "--out".as_ref(),
+        dir.join("series").as_os_str(),
+        "--strict".as_ref(),
+    ]);
+    assert_eq!(
+        refused.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    for d in ["duration-5s", "duration-2.5s"] {
+        assert!(
+            !dir.join("series").join(d).join("summary.json").exists(),
+            "{d} ran"
+        );
+    }
     // softilc check --certify prints it; --strict fails the file.
     let check = softilc(&["check".as_ref(), file.as_os_str(), "--certify".as_ref()]);
     assert!(check.status.success());
