@@ -66,12 +66,12 @@ fn without_value(named: Named, verdict: Verdict, why: String) -> ConditionSummar
     condition(named, verdict, None, why)
 }
 
-/// The smallest (or, with `largest`, the largest) value of `values` with its time (the first,
-/// on a tie), and how many evaluated values were not finite.
-fn extreme(values: &[Option<f64>], time: &[f64], largest: bool) -> (Option<(f64, f64)>, usize) {
-    let mut best: Option<(f64, f64)> = None;
+/// The smallest (or, with `largest`, the largest) value of `values` with its sample (the
+/// first, on a tie), and how many evaluated values were not finite.
+fn extreme(values: &[Option<f64>], largest: bool) -> (Option<(f64, usize)>, usize) {
+    let mut best: Option<(f64, usize)> = None;
     let mut not_finite = 0;
-    for (v, &t) in values.iter().zip(time) {
+    for (k, v) in values.iter().enumerate() {
         let Some(v) = *v else {
             continue;
         };
@@ -80,15 +80,15 @@ fn extreme(values: &[Option<f64>], time: &[f64], largest: bool) -> (Option<(f64,
             continue;
         }
         if best.is_none_or(|(b, _)| if largest { v > b } else { v < b }) {
-            best = Some((v, t));
+            best = Some((v, k));
         }
     }
     (best, not_finite)
 }
 
-/// `(v, Some(t))` for a condition's worst value and its time.
-fn at((v, t): (f64, f64)) -> Option<(f64, Option<f64>)> {
-    Some((v, Some(t)))
+/// A condition's worst value and its time: sample `k` of `time`.
+fn at(time: &[f64], (v, k): (f64, usize)) -> Option<(f64, Option<f64>)> {
+    Some((v, time.get(k).copied()))
 }
 
 /// The certificate of controller 0 (the scenario's own) of `plan`.
@@ -163,18 +163,18 @@ pub fn certify_with_reach(
     };
     let time = &path.time;
 
-    let (worst, _) = extreme(&path.stiffness, time, false);
+    let (worst, _) = extreme(&path.stiffness, false);
     conditions.push(match worst {
         Some(w) if w.0 > NOT_POSITIVE * k_scale => condition(
             ALONG,
             Verdict::Holds,
-            at(w),
+            at(time, w),
             "the stiffness beats gravity at every q_d(t)".into(),
         ),
         Some(w) => condition(
             ALONG,
             Verdict::Fails,
-            at(w),
+            at(time, w),
             "∂q(Kq + G) is not positive definite somewhere along q_d(t) (the input's own stiffness ∂q(A u) not counted)".into(),
         ),
         None => without_value(ALONG, Verdict::Unknown, "no sample evaluated".into()),
@@ -183,25 +183,24 @@ pub fn certify_with_reach(
     let ratios: Vec<Option<f64>> = (path.input_gain.iter().zip(&path.input_gain_largest))
         .map(|(&low, &high)| Some(if high > 0.0 { low / high } else { 0.0 }))
         .collect();
-    let (worst, _) = extreme(&ratios, time, false);
-    let sample = worst.and_then(|(_, t)| time.iter().position(|&s| s == t));
-    conditions.push(match (worst, sample) {
-        (Some(w), Some(k)) if w.0 > RANK_LOSS => condition(
+    let (worst, _) = extreme(&ratios, false);
+    conditions.push(match worst {
+        Some(w) if w.0 > RANK_LOSS => condition(
             RANK,
             Verdict::Holds,
-            at(w),
+            at(time, w),
             format!(
                 "the input moves every output component's acceleration (σ_min {} there)",
-                short_number(path.input_gain[k])
+                short_number(path.input_gain[w.1])
             ),
         ),
-        (Some(w), _) => condition(
+        Some(w) => condition(
             RANK,
             Verdict::Fails,
-            at(w),
+            at(time, w),
             "some output component's acceleration does not depend on the input: no learning moves it".into(),
         ),
-        (None, _) => without_value(RANK, Verdict::Unknown, "no sample evaluated".into()),
+        None => without_value(RANK, Verdict::Unknown, "no sample evaluated".into()),
     });
 
     let (feasible, tendons) = feasibility(plan, &path.inputs, &reach);
@@ -210,13 +209,15 @@ pub fn certify_with_reach(
     let w = law.acceleration_weight;
     conditions.push(contraction(
         ON_MODEL,
-        extreme(&path.contraction, time, true),
+        extreme(&path.contraction, true),
+        time,
         w,
         Ok(()),
     ));
     conditions.push(contraction(
         ON_PLANT,
-        extreme(&path.plant_contraction, time, true),
+        extreme(&path.plant_contraction, true),
+        time,
         w,
         plant.as_ref().map(|_| ()).map_err(Clone::clone),
     ));
@@ -232,7 +233,8 @@ pub fn certify_with_reach(
 /// there is no gain to evaluate it on (the plant's: not applicable, or not computed).
 fn contraction(
     named: Named,
-    (sigma, not_finite): (Option<(f64, f64)>, usize),
+    (sigma, not_finite): (Option<(f64, usize)>, usize),
+    time: &[f64],
     w: f64,
     gains: Result<(), (Verdict, String)>,
 ) -> ConditionSummary {
@@ -257,19 +259,19 @@ fn contraction(
         Some(s) if w == 0.0 => condition(
             named,
             Verdict::NotApplicable,
-            at(s),
+            at(time, s),
             "the law has no acceleration term (w = 0): σ̄ = ‖I − 0‖ = 1 whatever Υ, so eq. (27) cannot hold; this law converges through its feedback terms, not eq. (27)".into(),
         ),
         Some(s) if s.0 < 1.0 => condition(
             named,
             Verdict::Holds,
-            at(s),
+            at(time, s),
             format!("every update contracts the error at q_d (w = {w}, Υ from the model)"),
         ),
         Some(s) => condition(
             named,
             Verdict::Fails,
-            at(s),
+            at(time, s),
             format!("Υ over-reaches somewhere along q_d (w = {w}): eq. (27) gives no guarantee"),
         ),
     }
