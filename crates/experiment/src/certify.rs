@@ -130,7 +130,7 @@ pub fn certify_with_reach(
     let desired = model.desired_configurations_from(&plan.reference, &plan.start);
     let found = desired.and_then(|desired| {
         // The true plant's ∂h M⁻¹ A P at q_d, where the plant has the model's coordinates.
-        let plant = plant_gains(scenario, plan, &desired);
+        let plant = plant_gains(scenario, plan, law, &desired);
         let path = ilc::path_conditions(
             model,
             law,
@@ -139,7 +139,7 @@ pub fn certify_with_reach(
             &desired,
             plant.as_ref().ok().map(Vec::as_slice),
         )?;
-        let reach = reach_along(model, &plan.reference, &desired, &path.inputs);
+        let reach = reach_along(model, &plan.reference, &path.inputs);
         Ok((path, plant, reach))
     });
     let (path, plant, reach) = match found {
@@ -229,6 +229,11 @@ pub fn certify_with_reach(
     (certificate, reach)
 }
 
+/// Why eq. (27) does not apply to a trial-domain law.
+const TRIAL_DOMAIN: &str = "a trial-domain law: its step minimises the trial's linearised cost, it has no pointwise Υ for eq. (27)";
+/// Why eq. (27) does not apply to a law with `w = 0`.
+const NO_ACCELERATION_TERM: &str = "the law has no acceleration term (w = 0): σ̄ = ‖I − 0‖ = 1 whatever Υ, so eq. (27) cannot hold; this law converges through its feedback terms, not eq. (27)";
+
 /// Eq. (27) from its largest σ̄ (and the samples where it was not finite); `gains` says why
 /// there is no gain to evaluate it on (the plant's: not applicable, or not computed).
 fn contraction(
@@ -251,16 +256,12 @@ fn contraction(
         );
     }
     match sigma {
-        None => without_value(
-            named,
-            Verdict::NotApplicable,
-            "a trial-domain law: its step minimises the trial's linearised cost, it has no pointwise Υ for eq. (27)".into(),
-        ),
+        None => without_value(named, Verdict::NotApplicable, TRIAL_DOMAIN.into()),
         Some(s) if w == 0.0 => condition(
             named,
             Verdict::NotApplicable,
             at(time, s),
-            "the law has no acceleration term (w = 0): σ̄ = ‖I − 0‖ = 1 whatever Υ, so eq. (27) cannot hold; this law converges through its feedback terms, not eq. (27)".into(),
+            NO_ACCELERATION_TERM.into(),
         ),
         Some(s) if s.0 < 1.0 => condition(
             named,
@@ -277,14 +278,23 @@ fn contraction(
     }
 }
 
-/// The true plant's `∂h M⁻¹ A P` at each `q_d`, or why there is none: not applicable (the
-/// plant is the model, or has its own coordinates) or not computed (its mass matrix).
+/// The true plant's `∂h M⁻¹ A P` at each `q_d`, or why there is none: not applicable (`law`
+/// has no eq. (27), or the plant is the model or has its own coordinates) or not computed
+/// (its mass matrix).
 fn plant_gains(
     scenario: &Scenario,
     plan: &Plan,
+    law: &ilc::LearningLaw,
     [qd, qdot_d, _]: &[Vec<DVector<f64>>; 3],
 ) -> Result<Vec<DMatrix<f64>>, (Verdict, String)> {
     let not_applicable = |why: &str| Err((Verdict::NotApplicable, why.to_owned()));
+    // Whatever the plant, eq. (27) does not apply to these laws: its gain is not needed.
+    if matches!(law.gain, ilc::LearningGain::TrialDomain(_)) {
+        return not_applicable(TRIAL_DOMAIN);
+    }
+    if law.acceleration_weight == 0.0 {
+        return not_applicable(NO_ACCELERATION_TERM);
+    }
     if scenario.plant_is_model() {
         return not_applicable("the true plant is the model (no plant.scale, robot or payload)");
     }

@@ -60,7 +60,7 @@ pub fn reference_reach(
         .ok()
         .and_then(|d| model_based_inputs_along(model, reference, d).ok());
     match (desired, guess) {
-        (Ok(desired), Some(guess)) => reach_along(model, reference, &desired, &guess),
+        (Ok(_), Some(guess)) => reach_along(model, reference, &guess),
         _ => ReferenceReach {
             samples: reference.len(),
             ..ReferenceReach::default()
@@ -68,12 +68,11 @@ pub fn reference_reach(
     }
 }
 
-/// [`reference_reach`] from eq. (25)'s `guess` at `desired` (`[q_d, q̇_d, q̈_d]`), computed once
-/// by a caller that needs them too.
+/// [`reference_reach`] from eq. (25)'s `guess` along `q_d` (each sample's output gain with
+/// it), computed once by a caller that needs it too.
 pub fn reach_along(
     model: &ilc::LearningModel,
     reference: &Reference,
-    [desired, rates, _]: &[Vec<DVector<f64>>; 3],
     guess: &[ilc::ModelBasedSample],
 ) -> ReferenceReach {
     let mut reach = ReferenceReach {
@@ -110,13 +109,8 @@ pub fn reach_along(
                 delivered: [delivered[0], delivered[1], delivered[2]],
             });
         }
-        let time = reference.time[k];
-        if let Ok(gain) =
-            model.output_acceleration_gain(desired[k].as_slice(), rates[k].as_slice(), k, time)
-        {
-            for (i, x) in (gain * &cut).iter().enumerate() {
-                reach.output_share[i] = reach.output_share[i].max(x.abs() / scales[i]);
-            }
+        for (i, x) in (&sample.output_gain * &cut).iter().enumerate() {
+            reach.output_share[i] = reach.output_share[i].max(x.abs() / scales[i]);
         }
     }
     let top = reach.output_share.iter().copied().fold(0.0, f64::max);

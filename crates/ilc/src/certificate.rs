@@ -138,14 +138,8 @@ pub fn path_conditions(
     for k in 0..reference.len() {
         let time = reference.time[k];
         let local = model.local(&mut data, qd[k].as_slice(), qdot_d[k].as_slice(), k, time)?;
-        out.inputs.push(model_based_sample(
-            model,
-            map.as_ref(),
-            &local,
-            &qddot_d[k],
-            k,
-        )?);
-        let gain = &local.dh * &local.minv_a;
+        let sample = model_based_sample(model, map.as_ref(), &local, &qddot_d[k], k)?;
+        let gain = &sample.output_gain;
         let singular = gain.singular_values();
         out.input_gain.push(singular.min());
         out.input_gain_largest.push(singular.max());
@@ -154,14 +148,14 @@ pub fn path_conditions(
                 let plant = plant_gains.and_then(|g| g.get(k));
                 // Where Υ is undefined σ̄ is NaN (the caller says so), and the other
                 // conditions stand.
-                match pointwise.upsilon(&local, &gain, inertia_bound, law.inverse_damping, k) {
+                match pointwise.upsilon(&local, gain, inertia_bound, law.inverse_damping, k) {
                     Ok(upsilon) => {
                         let sigma = |g: &DMatrix<f64>| {
                             (&identity - &upsilon * g * law.acceleration_weight)
                                 .singular_values()
                                 .max()
                         };
-                        (Some(sigma(&gain)), plant.map(sigma))
+                        (Some(sigma(gain)), plant.map(sigma))
                     }
                     Err(_) => (Some(f64::NAN), plant.map(|_| f64::NAN)),
                 }
@@ -170,6 +164,7 @@ pub fn path_conditions(
         };
         out.contraction.push(model_sigma);
         out.plant_contraction.push(plant_sigma);
+        out.inputs.push(sample);
     }
     let mut stiffness_at = |k: usize| {
         let floored = model.away_from_singularity(qd[k].as_slice());

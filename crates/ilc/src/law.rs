@@ -484,6 +484,9 @@ pub struct ModelBasedSample {
     /// The actuator inputs of `input`: the tensions within the limits (N), or `input` itself
     /// for direct actuation.
     pub actuators: DVector<f64>,
+    /// `∂h M⁻¹ A P` at `(q_d, q̇_d)` (outputs × p): the output acceleration per unit of input, what
+    /// Assumption 1 and the out-of-reach analysis measure `input` by.
+    pub output_gain: DMatrix<f64>,
 }
 
 /// Eq. (25) along the reference, `q_d` by [`LearningModel::desired_configurations_from`] the
@@ -549,6 +552,7 @@ pub(crate) fn model_based_sample(
         input,
         delivered,
         actuators: u,
+        output_gain: &local.dh * &local.minv_a,
     })
 }
 

@@ -31,20 +31,6 @@ pub struct Projection {
 pub type Realised = (Vec<DVector<f64>>, Projection);
 
 impl LearningModel {
-    /// `∂ÿ/∂v = ∂h M⁻¹ A P` (outputs × p) at `(q, q̇)`: the output acceleration per unit of
-    /// controller input (`sample`, `time` name the state in errors).
-    pub fn output_acceleration_gain(
-        &self,
-        q: &[f64],
-        qdot: &[f64],
-        sample: usize,
-        time: f64,
-    ) -> Result<DMatrix<f64>, LawError> {
-        let mut data = Data::<f64>::new(&self.model);
-        let local = self.local(&mut data, q, qdot, sample, time)?;
-        Ok(&local.dh * &local.minv_a)
-    }
-
     /// The input whose tensions give the arm the generalised force `needed` (n entries) at
     /// the state `local` was evaluated at, `A (u − ū 1) = needed`, or, where no tensions within
     /// the limits can, the tensions whose output acceleration `∂h M⁻¹ A (u − ū 1)` is nearest

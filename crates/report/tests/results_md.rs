@@ -15,7 +15,49 @@ fn iteration(j: usize, rms: f64) -> String {
     )
 }
 
-/// A run's `summary.json`: the "ilc" controller with these RMS per iteration, a PD baseline.
+/// A certificate condition of `name`: `verdict` with `value` at `time`.
+fn condition(name: &str, verdict: &str, value: Option<f64>, time: Option<f64>) -> String {
+    let json = |x: Option<f64>| x.map_or("null".to_owned(), |v| v.to_string());
+    format!(
+        r#"{{"name": "{name}", "source": "", "measure": "", "verdict": "{verdict}",
+            "value": {}, "time": {}, "detail": ""}}"#,
+        json(value),
+        json(time)
+    )
+}
+
+/// The certificate of the "ilc" controller: the rest holds, `feasible` the feasible input's
+/// verdict (70 % beyond at 6.5 s when it fails), two tendons.
+fn certificate(feasible: &str) -> String {
+    let share = (feasible == "fails").then_some(0.7);
+    let conditions = [
+        condition("stability at rest", "holds", Some(10.1), None),
+        condition(
+            "stability along the reference",
+            "holds",
+            Some(10.05),
+            Some(5.0),
+        ),
+        condition("relative degree 2", "holds", Some(0.00157), Some(2.25)),
+        condition("feasible input", feasible, share, share.map(|_| 6.5)),
+        condition("contraction on the model", "not_applicable", None, None),
+        condition(
+            "contraction on the true plant",
+            "not_applicable",
+            None,
+            None,
+        ),
+    ];
+    format!(
+        r#"{{"controller": "ilc", "conditions": [{}],
+            "tendons": [{{"tendon": 0, "margin": 1.5, "time": 0.25, "tension": 4.0}},
+                        {{"tendon": 1, "margin": 0.0, "time": 3.75, "tension": 0.0}}]}}"#,
+        conditions.join(", ")
+    )
+}
+
+/// A run's `summary.json`: the "ilc" controller with these RMS per iteration, a PD baseline,
+/// a certificate whose feasible input fails.
 fn run_summary(name: &str, rms: &[f64], converged: bool, pd: f64) -> String {
     let iterations: Vec<String> = rms
         .iter()
@@ -24,12 +66,14 @@ fn run_summary(name: &str, rms: &[f64], converged: bool, pd: f64) -> String {
         .collect();
     format!(
         r#"{{"scenario": "{name}", "description": "", "complete": true, "rig": null, "pd_error": null,
+            "certificate": {},
             "pd_baseline": {{"kp": 10.0, "kv": 0.5, "rms": {pd}, "max_error": {pd}, "final_error": {pd}}},
             "runs": [{{"controller": "ilc", "initial_guess": "ModelBased", "law": {{"gain": "InputInverse", "kp": 15.0,
                        "kv": 0.5, "acceleration_weight": 0.0, "feedback_terms": "ThroughGain",
                        "inverse_damping": 0.0}},
                        "converged": {converged}, "iterations": {}, "error": null, "out_of_reach": null,
                        "per_iteration": [{}]}}]}}"#,
+        certificate("fails"),
         rms.len(),
         iterations.join(", ")
     )
@@ -147,6 +191,8 @@ fn a_tiny_out_folder_makes_the_expected_rows() -> Result<()> {
         "| controller.kp ↓ controller.kv → | 0.5 |",
         "| 5.0 | ✓ j = 3, 0.0042 |",
         "| 10.0 | ✓ j = 2, 0.0031 |",
+        "| track | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (70 % beyond, 6.50 s) | n/a | n/a | #1: 0 N at 3.75 s |",
+        "2 of 2 rows fail at least one condition, and 2 of those converged anyway; 0 with no failing condition did not converge.",
     ];
     for row in expected {
         assert!(text.contains(row), "missing {row:?} in:\n{text}");
@@ -168,6 +214,83 @@ fn a_renamed_field_is_an_error_naming_the_file() -> Result<()> {
         message.contains(&path.display().to_string()) && message.contains("per_iteration"),
         "{message}"
     );
+    std::fs::remove_dir_all(&root)?;
+    Ok(())
+}
+
+#[test]
+fn a_summary_without_a_certificate_is_an_error_naming_the_file() -> Result<()> {
+    let root = fake_tree("no-certificate")?;
+    let path = root.join("out/track/summary.json");
+    let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+    value
+        .as_object_mut()
+        .expect("a summary is an object")
+        .remove("certificate");
+    std::fs::write(&path, serde_json::to_string(&value)?)?;
+    let error = results_markdown(&root.join("out"), &root.join("scenarios"))
+        .expect_err("a run from before the certificate must not make a table without it");
+    let message = format!("{error:#}");
+    assert!(
+        message.contains(&path.display().to_string())
+            && message.contains("no certificate")
+            && message.contains("cargo xtask experiment all"),
+        "{message}"
+    );
+    std::fs::remove_dir_all(&root)?;
+    Ok(())
+}
+
+#[test]
+fn each_duration_of_a_speed_series_gets_its_certificate_row() -> Result<()> {
+    let root = fake_tree("speed-series")?;
+    write(
+        &root.join("scenarios/speed-series.ron"),
+        "Scenario(name: \"speed-series\")",
+    )?;
+    let series = root.join("out/speed-series");
+    let point = |duration: f64, folder: &str, converged: bool| {
+        format!(
+            r#"{{"duration": {duration}, "folder": "{folder}", "converged": {converged},
+                "iterations": 3, "rms_first": 0.1, "rms_final": 0.004, "pd_rms": 0.2,
+                "error": null}}"#
+        )
+    };
+    write(
+        &series.join("summary.json"),
+        &format!(
+            r#"{{"scenario": "speed-series", "description": "", "complete": true,
+                "speed_series": [{}, {}]}}"#,
+            point(1.25, "duration-1.25", false),
+            point(10.0, "duration-10", true)
+        ),
+    )?;
+    // The fast duration's feasible input holds: it did not converge with none failing.
+    let mut fast: serde_json::Value =
+        serde_json::from_str(&run_summary("speed-series", &[0.1, 0.05], false, 0.2))?;
+    fast["certificate"]["conditions"][3] =
+        serde_json::from_str(&condition("feasible input", "holds", Some(0.0), None))?;
+    write(
+        &series.join("duration-1.25/summary.json"),
+        &serde_json::to_string(&fast)?,
+    )?;
+    write(
+        &series.join("duration-10/summary.json"),
+        &run_summary("speed-series", &[0.1, 0.004], true, 0.2),
+    )?;
+    let text = results_markdown(&root.join("out"), &root.join("scenarios"))?;
+    for row in [
+        "| speed-series (1.25 s) | ilc | no | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | holds (0 % beyond) | n/a | n/a | #1: 0 N at 3.75 s |",
+        "| speed-series (10 s) | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (70 % beyond, 6.50 s) | n/a | n/a | #1: 0 N at 3.75 s |",
+        "3 of 4 rows fail at least one condition, and 3 of those converged anyway; 1 with no failing condition did not converge.",
+    ] {
+        assert!(text.contains(row), "missing {row:?} in:\n{text}");
+    }
+    // A duration whose run folder is gone is an error naming it.
+    std::fs::remove_dir_all(series.join("duration-10"))?;
+    let error = results_markdown(&root.join("out"), &root.join("scenarios"))
+        .expect_err("a missing duration must not drop its row");
+    assert!(format!("{error:#}").contains("duration-10"), "{error:#}");
     std::fs::remove_dir_all(&root)?;
     Ok(())
 }

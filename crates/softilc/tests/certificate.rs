@@ -1,6 +1,8 @@
-//! The pre-flight certificate: every shipped scenario certifies; four constructed scenarios
-//! each fail the condition they were built to fail (and the weak arm does collapse); the
-//! certificate is in a run's summary, said before trial 0, and `--strict` refuses.
+//! The pre-flight certificate: every shipped scenario certifies, as docs/results.md says; four
+//! constructed scenarios each fail the condition they were built to fail (and the weak arm
+//! does collapse); a true plant heavier or lighter than the model gives eq. (27)'s
+//! `σ̄ = |1 − ζ/s|`; the certificate is in a run's summary, said before trial 0, and
+//! `--strict` refuses.
 
 use softilc::{CertificateSummary, Verdict, certify, load_scenario};
 use std::path::{Path, PathBuf};
@@ -51,16 +53,47 @@ fn only_fails(c: &CertificateSummary, except: &[&str]) {
     }
 }
 
+/// The verdict words of `scenario`'s row in docs/results.md's certificate table, in the
+/// certificate's order.
+fn results_md_verdicts(results: &str, scenario: &str) -> Vec<String> {
+    let section = results
+        .split("## The pre-flight certificate")
+        .nth(1)
+        .expect("docs/results.md has a certificate section");
+    let row = (section.lines())
+        .find(|l| l.starts_with(&format!("| {scenario} | ")))
+        .unwrap_or_else(|| panic!("docs/results.md has no certificate row for {scenario}"));
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    // `| scenario | controller | converged | six conditions | tightest tendon |`
+    (cells[4..10].iter())
+        .map(|c| c.split(" (").next().unwrap_or_default().replace("**", ""))
+        .collect()
+}
+
 /// Every shipped scenario certifies: Prop. 1 and Assumption 1 hold on all of them, nothing is
-/// unknown, and Assumption 2 fails exactly on the tendon-driven ones (docs/learning.md's table).
+/// unknown, and Assumption 2 fails exactly on the tendon-driven ones; docs/results.md's table
+/// (generated from the runs) gives the same verdicts.
 #[test]
-fn every_shipped_scenario_certifies_as_docs_learning_md_tables_it() {
+fn every_shipped_scenario_certifies_as_docs_results_md_tables_it() {
+    let results = std::fs::read_to_string(repo().join("docs/results.md")).expect("results.md");
     let mut files = softilc::ron_files(&repo().join("scenarios")).expect("scenarios");
     files.sort();
     for file in files {
         let c = certificate_of(&file);
         assert_eq!(c.conditions.len(), 6, "{}", file.display());
         println!("{}: {}", file.display(), c.line());
+        let name = file.file_stem().unwrap_or_default().to_string_lossy();
+        // A speed series' rows are per duration, labelled with it.
+        if name != "speed-series" {
+            let words: Vec<String> = (c.conditions.iter())
+                .map(|k| k.verdict.word().to_lowercase())
+                .collect();
+            assert_eq!(
+                results_md_verdicts(&results, &name),
+                words,
+                "{name}: docs/results.md is stale; regenerate it (docs/learning.md, \"Results on the twin\")"
+            );
+        }
         // Prop. 1 holds on every shipped arm: they hang, or are stiff enough upright.
         for name in [
             "stability at rest",
@@ -284,6 +317,45 @@ fn the_papers_eq_34_gain_fails_eq_27() {
         verdict(&inverse, "contraction on the model"),
         Verdict::Holds
     );
+}
+
+/// Eq. (27) on a true plant heavier or lighter than the model: `ModelInverse` inverts the
+/// model's gain, and a plant with every mass ×s has `M` ×s (the same `A`, `∂h`), so its gain
+/// is the model's / s and `σ̄ = |1 − ζ / s|` at every sample. A law with `w = 0` has no eq.
+/// (27) on any plant.
+#[test]
+fn eq_27_on_a_true_plant_that_is_not_the_model() {
+    let dir = temp_dir("plant");
+    arm(&dir, "rig", 10.0, 0.0, 9.81, TENDONS);
+    let inverse = "gain: ModelInverse(zeta: 0.5), acceleration_weight: 1.0, initial_guess: Zero";
+    for (name, mass, sigma, expected) in [
+        ("heavier", 2.0, 0.75, Verdict::Holds),
+        ("lighter", 0.2, 1.5, Verdict::Fails),
+    ] {
+        let plant = format!("scale: (mass: {mass})");
+        let c = certificate_of(&scenario(&dir, name, "rig", inverse, &plant));
+        let on_plant = named(&c, "contraction on the true plant");
+        let value = on_plant.value.expect("σ̄ on the plant");
+        assert!(
+            (value - sigma).abs() < 1e-9,
+            "{name}: {value}\n{}",
+            c.text()
+        );
+        assert_eq!(on_plant.verdict, expected, "{name}\n{}", c.text());
+        // The model is the model: its σ̄ is 1 − ζ whatever the plant.
+        let on_model = named(&c, "contraction on the model").value.expect("σ̄");
+        assert!((on_model - 0.5).abs() < 1e-9, "{on_model}");
+    }
+    let no_acceleration_term = certificate_of(&scenario(
+        &dir,
+        "default",
+        "rig",
+        "initial_guess: Zero",
+        "scale: (mass: 0.2)",
+    ));
+    let on_plant = named(&no_acceleration_term, "contraction on the true plant");
+    assert_eq!(on_plant.verdict, Verdict::NotApplicable);
+    assert!(on_plant.detail.contains("w = 0"), "{}", on_plant.detail);
 }
 
 #[test]

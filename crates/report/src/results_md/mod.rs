@@ -2,6 +2,7 @@
 //! `softilc-files` types, so a renamed or missing field is an error naming the file rather
 //! than a silent "—".
 
+mod certificate;
 mod claims;
 mod common;
 mod identification;
@@ -31,12 +32,13 @@ pub fn results_markdown(out: &Path, scenarios: &Path) -> Result<String> {
     let table = runs_table(&runs);
     let claims = claims::claims_table(&runs, points, &hits);
     let speed_table = speed_table(points);
+    let certificate = certificate::certificate_section(&runs, out)?;
     let robustness = sweeps::robustness_section(out)?;
     let laws = sweeps::laws_section(out)?;
     let tuning = sweeps::tuning_section(out)?;
     let identification = identification::identification_section(out, scenarios)?;
     Ok(format!(
-        "{HEADER}## Every run\n\n{table}\n## The paper's claims\n\n{claims}\n{SPEED_INTRO}{speed_table}\n{robustness}\n{laws}\n{tuning}\n{identification}"
+        "{HEADER}## Every run\n\n{table}\n## The paper's claims\n\n{claims}\n{SPEED_INTRO}{speed_table}\n{certificate}\n{robustness}\n{laws}\n{tuning}\n{identification}"
     ))
 }
 
