@@ -102,8 +102,26 @@ pub fn certify_with_reach(
     scenario: &Scenario,
     plan: &Plan,
 ) -> (CertificateSummary, ReferenceReach) {
+    certify_controller(scenario, plan, 0)
+}
+
+/// The certificate of every variant of `plan` (controllers 1…), each for its own law: only
+/// eq. (27) depends on the law, and the scenario's own certificate is [`certify`]'s.
+pub fn certify_variants(scenario: &Scenario, plan: &Plan) -> Vec<CertificateSummary> {
+    (1..plan.controllers.len())
+        .map(|index| certify_controller(scenario, plan, index).0)
+        .collect()
+}
+
+/// The certificate of controller `index` of `plan` (its law and inertia bound), and the
+/// out-of-reach analysis.
+fn certify_controller(
+    scenario: &Scenario,
+    plan: &Plan,
+    index: usize,
+) -> (CertificateSummary, ReferenceReach) {
     let model = &plan.model;
-    let law = &plan.controllers[0].law;
+    let law = &plan.controllers[index].law;
     let k_scale = model.model.stiffness().amax().max(1e-12);
     let mut conditions = Vec::new();
     conditions.push(match ilc::rest_stiffness(model) {
@@ -134,7 +152,7 @@ pub fn certify_with_reach(
         let path = ilc::path_conditions(
             model,
             law,
-            plan.inertia_bounds[0],
+            plan.inertia_bounds[index],
             &plan.reference,
             &desired,
             plant.as_ref().ok().map(Vec::as_slice),
@@ -154,7 +172,7 @@ pub fn certify_with_reach(
                 ..ReferenceReach::default()
             };
             let certificate = CertificateSummary {
-                controller: plan.controllers[0].name.clone(),
+                controller: plan.controllers[index].name.clone(),
                 conditions,
                 tendons: Vec::new(),
             };
@@ -222,7 +240,7 @@ pub fn certify_with_reach(
         plant.as_ref().map(|_| ()).map_err(Clone::clone),
     ));
     let certificate = CertificateSummary {
-        controller: plan.controllers[0].name.clone(),
+        controller: plan.controllers[index].name.clone(),
         conditions,
         tendons,
     };
@@ -246,6 +264,10 @@ fn contraction(
     if let Err((verdict, why)) = gains {
         return without_value(named, verdict, why);
     }
+    // A pointwise law (σ̄ evaluated) with no acceleration term: σ̄ = 1 by construction.
+    if w == 0.0 && (sigma.is_some() || not_finite > 0) {
+        return without_value(named, Verdict::NotApplicable, NO_ACCELERATION_TERM.into());
+    }
     if not_finite > 0 {
         return without_value(
             named,
@@ -257,12 +279,6 @@ fn contraction(
     }
     match sigma {
         None => without_value(named, Verdict::NotApplicable, TRIAL_DOMAIN.into()),
-        Some(s) if w == 0.0 => condition(
-            named,
-            Verdict::NotApplicable,
-            at(time, s),
-            NO_ACCELERATION_TERM.into(),
-        ),
         Some(s) if s.0 < 1.0 => condition(
             named,
             Verdict::Holds,
@@ -306,8 +322,10 @@ fn plant_gains(
     let mut data = dynamics::Data::<f64>::new(&plan.twin.model);
     (qd.iter().zip(qdot_d))
         .map(|(q, qdot)| {
+            // Where the model is evaluated: a straight PCC bend floored as the model's.
+            let q = plan.model.away_from_singularity(q.as_slice());
             plan.twin
-                .input_gain_at(&mut data, (q.as_slice(), qdot.as_slice()), q.as_slice())
+                .input_gain_at(&mut data, (&q, qdot.as_slice()), &q)
         })
         .collect::<Result<_, _>>()
         .map_err(|e| {
@@ -333,7 +351,7 @@ fn feasibility(
             .map(|(s, &t)| (s.actuators.norm(), t))
             .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
         let why = format!(
-            "direct actuation has no bounds in the scenario (sup ‖u_d‖ = {} at {:.2} s)",
+            "direct actuation has no bounds in the scenario: sup ‖u_d‖ = {} at {:.2} s",
             short_number(largest.0),
             largest.1
         );

@@ -54,14 +54,11 @@ pub fn reference_reach(
     reference: &Reference,
     start: &[f64],
 ) -> ReferenceReach {
-    let desired = model.desired_configurations_from(reference, start);
-    let guess = desired
-        .as_ref()
-        .ok()
-        .and_then(|d| model_based_inputs_along(model, reference, d).ok());
-    match (desired, guess) {
-        (Ok(_), Some(guess)) => reach_along(model, reference, &guess),
-        _ => ReferenceReach {
+    let guess = (model.desired_configurations_from(reference, start).ok())
+        .and_then(|d| model_based_inputs_along(model, reference, &d).ok());
+    match guess {
+        Some(guess) => reach_along(model, reference, &guess),
+        None => ReferenceReach {
             samples: reference.len(),
             ..ReferenceReach::default()
         },

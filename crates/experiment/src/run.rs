@@ -1,7 +1,7 @@
 //! Running a scenario: the PD baseline and every controller, on the twin or on the rig, with
 //! `summary.json` and a trace written as each trial ends.
 
-use crate::certify::certify_with_reach;
+use crate::certify::{certify_variants, certify_with_reach};
 use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
 use crate::plan::{ControllerSetup, InitialInput, Plan, Scenario, Target};
 use crate::reach::{ComponentErrors, ReferenceReach, out_of_reach};
@@ -110,15 +110,19 @@ struct RunSetup<'a> {
     on_hardware: bool,
     /// The paper's conditions on the model along the reference (the scenario's controller).
     certificate: CertificateSummary,
+    /// The same for each variant controller.
+    variant_certificates: Vec<CertificateSummary>,
 }
 
 impl<'a> RunSetup<'a> {
     fn new(scenario: &'a Scenario, on_hardware: bool) -> Result<Self> {
         let plan = scenario.plan(Target::on_hardware(on_hardware))?;
         let (certificate, reach) = certify_with_reach(scenario, &plan);
+        let variant_certificates = certify_variants(scenario, &plan);
         Ok(Self {
             reach,
             certificate,
+            variant_certificates,
             on_hardware,
             scenario,
             plan,
@@ -149,6 +153,7 @@ impl<'a> RunSetup<'a> {
             complete: false,
             rig: None,
             certificate: Some(self.certificate.clone()),
+            variant_certificates: self.variant_certificates.clone(),
         }
     }
 

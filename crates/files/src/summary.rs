@@ -342,9 +342,14 @@ pub struct Summary {
     pub complete: bool,
     /// The devices, timing per trial and faults, when the trials ran on hardware.
     pub rig: Option<RigSummary>,
-    /// The paper's conditions on the model along the reference, evaluated before trial 0.
+    /// The paper's conditions on the model along the reference, evaluated before trial 0 for
+    /// the scenario's own controller (what the run's line says and `--strict` refuses).
     #[serde(default)]
     pub certificate: Option<CertificateSummary>,
+    /// The same for each variant controller, by its `controller` name (only eq. (27)
+    /// differs: it is the law's).
+    #[serde(default)]
+    pub variant_certificates: Vec<CertificateSummary>,
 }
 
 /// One duration of a speed series in `summary.json`.

@@ -50,6 +50,7 @@ pub fn smallest_eigenvalue(m: &DMatrix<f64>) -> f64 {
 pub fn rest_equilibrium(model: &Model, from: &[f64]) -> Option<Vec<f64>> {
     let n = model.dof();
     let mut data = Data::<f64>::new(model);
+    let mut dual = Data::<Dual64>::new(model);
     let mut q = DVector::from_column_slice(from);
     let residual = |q: &DVector<f64>, data: &mut Data<f64>| {
         model.stiffness() * q + gravity_force(model, data, q.as_slice())
@@ -61,7 +62,9 @@ pub fn rest_equilibrium(model: &Model, from: &[f64]) -> Option<Vec<f64>> {
         if r.norm() <= 1e-12 * scale {
             return Some(q.iter().copied().collect());
         }
-        let step = static_stiffness(model, q.as_slice()).lu().solve(&r)?;
+        let step = static_stiffness_in(model, &mut dual, q.as_slice())
+            .lu()
+            .solve(&r)?;
         q -= step;
         if !q.iter().all(|x| x.is_finite()) {
             return None;
@@ -98,8 +101,8 @@ pub struct PathConditions {
     pub input_gain_largest: Vec<f64>,
     /// Eq. (27)'s `σ̄_k = ‖I − w Υ ∂h M⁻¹ A P‖₂` of a pointwise law at `q_d` (`w` its
     /// acceleration weight, 1 in the paper; a run evaluates the same at each trial's measured
-    /// `q`); NaN where `Υ` is undefined; `None` for a trial-domain law, which has no pointwise
-    /// `Υ`.
+    /// `q`); NaN where `Υ` is undefined; exactly 1 for `w = 0` (`Υ` not formed); `None` for a
+    /// trial-domain law, which has no pointwise `Υ`.
     pub contraction: Vec<Option<f64>>,
     /// The same with each `plant_gains[k]` in place of the model's `∂h M⁻¹ A P`.
     pub plant_contraction: Vec<Option<f64>>,
@@ -144,6 +147,10 @@ pub fn path_conditions(
         out.input_gain.push(singular.min());
         out.input_gain_largest.push(singular.max());
         let (model_sigma, plant_sigma) = match &law.gain {
+            // ‖I − 0 · Υ G‖ = 1 whatever Υ: not formed.
+            LearningGain::Pointwise(_) if law.acceleration_weight == 0.0 => {
+                (Some(1.0), plant_gains.map(|_| 1.0))
+            }
             LearningGain::Pointwise(pointwise) => {
                 let plant = plant_gains.and_then(|g| g.get(k));
                 // Where Υ is undefined σ̄ is NaN (the caller says so), and the other

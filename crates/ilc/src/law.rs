@@ -484,8 +484,9 @@ pub struct ModelBasedSample {
     /// The actuator inputs of `input`: the tensions within the limits (N), or `input` itself
     /// for direct actuation.
     pub actuators: DVector<f64>,
-    /// `∂h M⁻¹ A P` at `(q_d, q̇_d)` (outputs × p): the output acceleration per unit of input, what
-    /// Assumption 1 and the out-of-reach analysis measure `input` by.
+    /// `∂h M⁻¹ A P` at `q_d` (floored off straight, as the model is evaluated; outputs × p):
+    /// the output acceleration per unit of input, what Assumption 1 and the out-of-reach
+    /// analysis measure `input` by.
     pub output_gain: DMatrix<f64>,
 }
 

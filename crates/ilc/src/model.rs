@@ -221,8 +221,9 @@ impl LearningModel {
     }
 
     /// `q` with every straight Pcc or Poly segment (all curvature coefficients below
-    /// [`MODEL_MIN_BEND`]) bent by `θ_0 = ±MODEL_MIN_BEND` (sign kept, 0 → +).
-    pub(crate) fn away_from_singularity(&self, q: &[f64]) -> Vec<f64> {
+    /// [`MODEL_MIN_BEND`]) bent by `θ_0 = ±MODEL_MIN_BEND` (sign kept, 0 → +): where the
+    /// model is evaluated (a plant in the model's coordinates is compared there too).
+    pub fn away_from_singularity(&self, q: &[f64]) -> Vec<f64> {
         let chain = self.model.chain();
         let mut out = q.to_vec();
         for (i, segment) in chain.segments().iter().enumerate() {

@@ -405,7 +405,17 @@ fn certificate_section(html: &mut String, summary: &Summary) {
             escape(&c.detail)
         );
     }
-    html.push_str("</table></section>\n");
+    html.push_str("</table>\n");
+    // A variant differs only in its law: eq. (27).
+    for variant in &summary.variant_certificates {
+        let _ = writeln!(
+            html,
+            "<p class=\"variant-certificate\">Variant <code>{}</code>: {}</p>",
+            escape(&variant.controller),
+            escape(&variant.line())
+        );
+    }
+    html.push_str("</section>\n");
 }
 
 /// The page of a run: `summary` as it stands, the scenario file it came from and the SVG
@@ -572,6 +582,7 @@ mod tests {
             complete: true,
             rig: None,
             certificate: None,
+            variant_certificates: Vec::new(),
         }
     }
 

@@ -15,37 +15,51 @@ fn iteration(j: usize, rms: f64) -> String {
     )
 }
 
-/// A certificate condition of `name`: `verdict` with `value` at `time`.
-fn condition(name: &str, verdict: &str, value: Option<f64>, time: Option<f64>) -> String {
+/// A certificate condition of `name`: `verdict` with `value` at `time`, and why.
+fn condition(
+    name: &str,
+    verdict: &str,
+    value: Option<f64>,
+    time: Option<f64>,
+    detail: &str,
+) -> String {
     let json = |x: Option<f64>| x.map_or("null".to_owned(), |v| v.to_string());
     format!(
         r#"{{"name": "{name}", "source": "", "measure": "", "verdict": "{verdict}",
-            "value": {}, "time": {}, "detail": ""}}"#,
+            "value": {}, "time": {}, "detail": "{detail}"}}"#,
         json(value),
         json(time)
     )
 }
 
 /// The certificate of the "ilc" controller: the rest holds, `feasible` the feasible input's
-/// verdict (70 % beyond at 6.5 s when it fails), two tendons.
+/// verdict (70 % beyond at 6.5 s when it fails), eq. (27) not applicable, two tendons.
 fn certificate(feasible: &str) -> String {
     let share = (feasible == "fails").then_some(0.7);
     let conditions = [
-        condition("stability at rest", "holds", Some(10.1), None),
+        condition("stability at rest", "holds", Some(10.1), None, ""),
         condition(
             "stability along the reference",
             "holds",
             Some(10.05),
             Some(5.0),
+            "",
         ),
-        condition("relative degree 2", "holds", Some(0.00157), Some(2.25)),
-        condition("feasible input", feasible, share, share.map(|_| 6.5)),
-        condition("contraction on the model", "not_applicable", None, None),
+        condition("relative degree 2", "holds", Some(0.00157), Some(2.25), ""),
+        condition("feasible input", feasible, share, share.map(|_| 6.5), ""),
+        condition(
+            "contraction on the model",
+            "not_applicable",
+            None,
+            None,
+            "the law has no acceleration term (w = 0): sigma = 1",
+        ),
         condition(
             "contraction on the true plant",
             "not_applicable",
             None,
             None,
+            "the true plant is the model (no plant.scale, robot or payload)",
         ),
     ];
     format!(
@@ -191,8 +205,10 @@ fn a_tiny_out_folder_makes_the_expected_rows() -> Result<()> {
         "| controller.kp ↓ controller.kv → | 0.5 |",
         "| 5.0 | ✓ j = 3, 0.0042 |",
         "| 10.0 | ✓ j = 2, 0.0031 |",
-        "| track | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (70 % beyond, 6.50 s) | n/a | n/a | #1: 0 N at 3.75 s |",
-        "2 of 2 rows fail at least one condition, and 2 of those converged anyway; 0 with no failing condition did not converge.",
+        "| scenario | controller | converged | stability at rest | stability along the reference | relative degree 2 | feasible input | contraction on the model | contraction on the true plant | tightest tendon |",
+        "| track | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (70 % beyond, 6.50 s) | n/a [1] | n/a [2] | #1 at a bound (0 N), 3.75 s |",
+        "- [1] the law has no acceleration term (w = 0).\n- [2] the true plant is the model (no plant.scale, robot or payload).\n",
+        "Of 2 runs, 2 fail at least one condition and 2 of those converged anyway; 0 have every condition holding or not applicable and 0 of those did not converge.",
     ];
     for row in expected {
         assert!(text.contains(row), "missing {row:?} in:\n{text}");
@@ -234,7 +250,7 @@ fn a_summary_without_a_certificate_is_an_error_naming_the_file() -> Result<()> {
     assert!(
         message.contains(&path.display().to_string())
             && message.contains("no certificate")
-            && message.contains("cargo xtask experiment all"),
+            && message.contains("cargo xtask experiment track"),
         "{message}"
     );
     std::fs::remove_dir_all(&root)?;
@@ -269,7 +285,7 @@ fn each_duration_of_a_speed_series_gets_its_certificate_row() -> Result<()> {
     let mut fast: serde_json::Value =
         serde_json::from_str(&run_summary("speed-series", &[0.1, 0.05], false, 0.2))?;
     fast["certificate"]["conditions"][3] =
-        serde_json::from_str(&condition("feasible input", "holds", Some(0.0), None))?;
+        serde_json::from_str(&condition("feasible input", "holds", Some(0.0), None, ""))?;
     write(
         &series.join("duration-1.25/summary.json"),
         &serde_json::to_string(&fast)?,
@@ -280,9 +296,9 @@ fn each_duration_of_a_speed_series_gets_its_certificate_row() -> Result<()> {
     )?;
     let text = results_markdown(&root.join("out"), &root.join("scenarios"))?;
     for row in [
-        "| speed-series (1.25 s) | ilc | no | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | holds (0 % beyond) | n/a | n/a | #1: 0 N at 3.75 s |",
-        "| speed-series (10 s) | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (70 % beyond, 6.50 s) | n/a | n/a | #1: 0 N at 3.75 s |",
-        "3 of 4 rows fail at least one condition, and 3 of those converged anyway; 1 with no failing condition did not converge.",
+        "| speed-series, t_f = 1.25 s | ilc | no | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | holds (0 % beyond) | n/a [1] | n/a [2] | #1 at a bound (0 N), 3.75 s |",
+        "| speed-series, t_f = 10 s | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (70 % beyond, 6.50 s) | n/a [1] | n/a [2] | #1 at a bound (0 N), 3.75 s |",
+        "Of 4 runs, 3 fail at least one condition and 3 of those converged anyway; 1 have every condition holding or not applicable and 1 of those did not converge.",
     ] {
         assert!(text.contains(row), "missing {row:?} in:\n{text}");
     }
@@ -291,6 +307,112 @@ fn each_duration_of_a_speed_series_gets_its_certificate_row() -> Result<()> {
     let error = results_markdown(&root.join("out"), &root.join("scenarios"))
         .expect_err("a missing duration must not drop its row");
     assert!(format!("{error:#}").contains("duration-10"), "{error:#}");
+    std::fs::remove_dir_all(&root)?;
+    Ok(())
+}
+
+/// What a condition not evaluated, a stopped run, a few samples beyond, direct actuation and
+/// a value at a rounding edge read as in the table, and how they are counted.
+#[test]
+fn unknown_stopped_few_beyond_and_direct_actuation_read_as_such() -> Result<()> {
+    let root = fake_tree("edges")?;
+    let edit = |name: &str, change: &dyn Fn(&mut serde_json::Value)| -> Result<()> {
+        let path = root.join("out").join(name).join("summary.json");
+        let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+        change(&mut value);
+        Ok(std::fs::write(&path, serde_json::to_string(&value)?)?)
+    };
+    // Track: Assumption 2 could not be evaluated, so no tendon margins; a σ_min/σ_max that
+    // rounds up to a new digit.
+    edit("track", &|v| {
+        let c = &mut v["certificate"];
+        c["conditions"][2]["value"] = 9.996.into();
+        c["conditions"][3] = serde_json::from_str(&condition(
+            "feasible input",
+            "unknown",
+            None,
+            None,
+            "the model along the reference could not be evaluated: M is singular",
+        ))
+        .expect("condition");
+        c["tendons"] = serde_json::json!([]);
+    })?;
+    // Disturbance: stopped by an error; one sample in 1000 beyond.
+    edit("disturbance", &|v| {
+        v["runs"][0]["error"] = "trial failed".into();
+        v["certificate"]["conditions"][3]["value"] = 0.001.into();
+    })?;
+    let text = results_markdown(&root.join("out"), &root.join("scenarios"))?;
+    for row in [
+        "| track | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (10.0, 2.25 s) | **unknown** | n/a [1] | n/a [2] | not evaluated |",
+        "| disturbance | ilc | stopped (error) | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (< 1 % beyond, 6.50 s) |",
+        "Of 1 runs, 0 fail at least one condition and 0 of those converged anyway; 0 have every condition holding or not applicable and 0 of those did not converge. 1 could not evaluate a condition and fail none. 1 stopped with an error (not counted).",
+    ] {
+        assert!(text.contains(row), "missing {row:?} in:\n{text}");
+    }
+    // Direct actuation: no tendons, Assumption 2 not applicable.
+    edit("track", &|v| {
+        v["certificate"]["conditions"][3] = serde_json::from_str(&condition(
+            "feasible input",
+            "not_applicable",
+            None,
+            None,
+            "direct actuation has no bounds in the scenario: sup u = 3 at 1 s",
+        ))
+        .expect("condition");
+    })?;
+    let text = results_markdown(&root.join("out"), &root.join("scenarios"))?;
+    let row = "| n/a [3] | n/a [1] | n/a [2] | — |";
+    assert!(text.contains(row), "missing {row:?} in:\n{text}");
+    assert!(
+        text.contains("- [3] direct actuation has no bounds in the scenario.\n"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&root)?;
+    Ok(())
+}
+
+/// A variant's certificate gets its own row under its scenario's; a summary with a variant
+/// run and no certificate of it is an error naming both.
+#[test]
+fn a_variant_gets_its_own_row_and_a_missing_one_is_an_error() -> Result<()> {
+    let root = fake_tree("variant")?;
+    let path = root.join("out/track/summary.json");
+    let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+    let mut paper = value["runs"][0].clone();
+    paper["controller"] = "paper".into();
+    paper["converged"] = false.into();
+    value["runs"]
+        .as_array_mut()
+        .expect("runs is an array")
+        .push(paper);
+    std::fs::write(&path, serde_json::to_string(&value)?)?;
+    let error = results_markdown(&root.join("out"), &root.join("scenarios"))
+        .expect_err("a variant without its certificate must not lose its row");
+    let message = format!("{error:#}");
+    assert!(
+        message.contains(&path.display().to_string()) && message.contains("\"paper\""),
+        "{message}"
+    );
+    let mut variant = value["certificate"].clone();
+    variant["controller"] = "paper".into();
+    variant["conditions"][4] = serde_json::from_str(&condition(
+        "contraction on the model",
+        "fails",
+        Some(315.2),
+        Some(1.0),
+        "",
+    ))?;
+    value["variant_certificates"] = serde_json::json!([variant]);
+    std::fs::write(&path, serde_json::to_string(&value)?)?;
+    let text = results_markdown(&root.join("out"), &root.join("scenarios"))?;
+    for row in [
+        "| track | ilc | yes | holds (10.1) |",
+        "| track | paper | no | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (70 % beyond, 6.50 s) | **fails** (315, 1.00 s) | n/a [2] |",
+        "Of 3 runs, 3 fail at least one condition and 2 of those converged anyway;",
+    ] {
+        assert!(text.contains(row), "missing {row:?} in:\n{text}");
+    }
     std::fs::remove_dir_all(&root)?;
     Ok(())
 }

@@ -531,6 +531,10 @@ struct ScenarioCheck {
     /// With --certify: the paper's conditions, each with its verdict.
     #[serde(skip_serializing_if = "Option::is_none")]
     certificate: Option<softilc::CertificateSummary>,
+    /// With --certify: the same for each variant controller (its own eq. 27; `--strict` does
+    /// not look at these: a variant is a comparison, not the run).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    variant_certificates: Vec<softilc::CertificateSummary>,
     /// With --certify: the conditions --strict refuses at a speed series' other durations.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     refused_in_series: Vec<String>,
@@ -571,6 +575,10 @@ fn check(path: &std::path::Path, certify: bool) -> Result<ScenarioCheck> {
         speed_series: s.spec.speed_series.len(),
         cost: samples * trials * series * dof * dof,
         certificate: certify.then(|| softilc::certify(&s, &plan)),
+        variant_certificates: match certify {
+            true => softilc::certify_variants(&s, &plan),
+            false => Vec::new(),
+        },
         refused_in_series: refused,
     })
 }
@@ -793,6 +801,14 @@ fn check_all(scenarios: &[PathBuf], json: bool, certify: bool, strict: bool) -> 
                             c.file,
                             certificate.line(),
                             certificate.text().trim_end()
+                        );
+                    }
+                    for variant in &c.variant_certificates {
+                        out!(
+                            "{}: variant {}: {}",
+                            c.file,
+                            variant.controller,
+                            variant.line()
                         );
                     }
                 }

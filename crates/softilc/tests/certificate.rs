@@ -5,6 +5,7 @@
 //! `--strict` refuses.
 
 use softilc::{CertificateSummary, Verdict, certify, load_scenario};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -17,6 +18,14 @@ fn temp_dir(tag: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
+}
+
+/// `softilc ARGS…`, run to its end.
+fn softilc(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_softilc"))
+        .args(args)
+        .output()
+        .expect("runs")
 }
 
 fn certificate_of(path: &Path) -> CertificateSummary {
@@ -53,26 +62,84 @@ fn only_fails(c: &CertificateSummary, except: &[&str]) {
     }
 }
 
-/// The verdict words of `scenario`'s row in docs/results.md's certificate table, in the
-/// certificate's order.
-fn results_md_verdicts(results: &str, scenario: &str) -> Vec<String> {
-    let section = results
-        .split("## The pre-flight certificate")
-        .nth(1)
+/// The row labelled `label` of `controller` in docs/results.md's certificate table, each cell
+/// by its column's header.
+fn results_md_row(results: &str, label: &str, controller: &str) -> BTreeMap<String, String> {
+    let section = (results.split("## The pre-flight certificate").nth(1))
+        .and_then(|rest| rest.split("\n## ").next())
         .expect("docs/results.md has a certificate section");
+    let cells = |line: &str| -> Vec<String> {
+        (line.trim().trim_matches('|').split('|'))
+            .map(|c| c.trim().to_owned())
+            .collect()
+    };
+    let header = (section.lines())
+        .find(|l| l.starts_with("| scenario |"))
+        .expect("the certificate table's header");
     let row = (section.lines())
-        .find(|l| l.starts_with(&format!("| {scenario} | ")))
-        .unwrap_or_else(|| panic!("docs/results.md has no certificate row for {scenario}"));
-    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-    // `| scenario | controller | converged | six conditions | tightest tendon |`
-    (cells[4..10].iter())
-        .map(|c| c.split(" (").next().unwrap_or_default().replace("**", ""))
-        .collect()
+        .find(|l| l.starts_with(&format!("| {label} | {controller} | ")))
+        .unwrap_or_else(|| {
+            panic!("docs/results.md has no certificate row for {label}, {controller}")
+        });
+    let (header, row_cells) = (cells(header), cells(row));
+    assert_eq!(header.len(), row_cells.len(), "{label}: {row}");
+    header.into_iter().zip(row_cells).collect()
+}
+
+/// docs/results.md's row `label` of `c`'s controller shows certificate `c`: each condition's
+/// verdict, and its worst value and time to the table's digits.
+fn assert_results_md_shows(results: &str, label: &str, c: &CertificateSummary) {
+    let row = results_md_row(results, label, &c.controller);
+    let stale =
+        "docs/results.md is stale; regenerate it (docs/learning.md, \"Results on the twin\")";
+    for k in &c.conditions {
+        let cell = (row.get(&k.name)).unwrap_or_else(|| panic!("no column {:?}", k.name));
+        let word = (cell.split([' ', '(']).next())
+            .unwrap_or_default()
+            .replace("**", "");
+        assert_eq!(
+            word,
+            k.verdict.word().to_lowercase(),
+            "{label}, {}: {cell}; {stale}",
+            k.name
+        );
+        let (Some(value), Some(inside)) = (k.value, cell.split_once(" (")) else {
+            continue;
+        };
+        if k.verdict == Verdict::NotApplicable {
+            continue;
+        }
+        let mut parts = inside.1.trim_end_matches(')').split(", ");
+        let shown = parts.next().unwrap_or_default();
+        let close = match shown.strip_suffix(" % beyond") {
+            Some("< 1") => value > 0.0 && value < 0.005,
+            Some(percent) => percent
+                .parse::<f64>()
+                .is_ok_and(|p| (p - 100.0 * value).abs() <= 0.5),
+            // Three significant digits.
+            None => shown
+                .parse::<f64>()
+                .is_ok_and(|v| (v - value).abs() <= 0.01 * value.abs()),
+        };
+        assert!(
+            close,
+            "{label}, {}: {cell} against {value}; {stale}",
+            k.name
+        );
+        if let (Some(time), Some(at)) = (k.time, parts.next()) {
+            let at: f64 = at.trim_end_matches(" s").parse().expect("a time");
+            assert!(
+                (at - time).abs() <= 0.006,
+                "{label}, {}: {cell} against {time} s; {stale}",
+                k.name
+            );
+        }
+    }
 }
 
 /// Every shipped scenario certifies: Prop. 1 and Assumption 1 hold on all of them, nothing is
 /// unknown, and Assumption 2 fails exactly on the tendon-driven ones; docs/results.md's table
-/// (generated from the runs) gives the same verdicts.
+/// (generated from the runs) shows the same, a speed series at each of its durations.
 #[test]
 fn every_shipped_scenario_certifies_as_docs_results_md_tables_it() {
     let results = std::fs::read_to_string(repo().join("docs/results.md")).expect("results.md");
@@ -83,16 +150,29 @@ fn every_shipped_scenario_certifies_as_docs_results_md_tables_it() {
         assert_eq!(c.conditions.len(), 6, "{}", file.display());
         println!("{}: {}", file.display(), c.line());
         let name = file.file_stem().unwrap_or_default().to_string_lossy();
-        // A speed series' rows are per duration, labelled with it.
-        if name != "speed-series" {
-            let words: Vec<String> = (c.conditions.iter())
-                .map(|k| k.verdict.word().to_lowercase())
-                .collect();
-            assert_eq!(
-                results_md_verdicts(&results, &name),
-                words,
-                "{name}: docs/results.md is stale; regenerate it (docs/learning.md, \"Results on the twin\")"
-            );
+        let scenario = load_scenario(&file).unwrap_or_else(|e| panic!("{e}"));
+        if scenario.spec.speed_series.is_empty() {
+            assert_results_md_shows(&results, &name, &c);
+            let plan = scenario.plan(softilc::Target::Twin).expect("plan");
+            for variant in softilc::certify_variants(&scenario, &plan) {
+                assert_results_md_shows(&results, &name, &variant);
+                // Eq. (34) over-reaches on every shipped arm (and its runs do not converge).
+                if variant.controller.starts_with("paper") {
+                    assert_eq!(
+                        verdict(&variant, "contraction on the model"),
+                        Verdict::Fails,
+                        "{name}, {}: {}",
+                        variant.controller,
+                        variant.text()
+                    );
+                }
+            }
+        }
+        for &duration in &scenario.spec.speed_series {
+            let retimed = scenario.with_duration(duration).expect("retimed");
+            let plan = retimed.plan(softilc::Target::Twin).expect("plan");
+            let label = format!("{name}, t_f = {duration} s");
+            assert_results_md_shows(&results, &label, &certify(&retimed, &plan));
         }
         // Prop. 1 holds on every shipped arm: they hang, or are stiff enough upright.
         for name in [
@@ -369,12 +449,6 @@ fn a_run_says_its_certificate_and_strict_refuses_a_failing_one() {
         "initial_guess: Zero, tension_limits: (0.1, 8.0)",
         "",
     );
-    let softilc = |args: &[&std::ffi::OsStr]| {
-        Command::new(env!("CARGO_BIN_EXE_softilc"))
-            .args(args)
-            .output()
-            .expect("runs")
-    };
     let out = dir.join("out");
     let run = softilc(&[
         "run".as_ref(),
@@ -469,4 +543,68 @@ fn a_run_says_its_certificate_and_strict_refuses_a_failing_one() {
         "--strict".as_ref(),
     ]);
     assert_eq!(strict.status.code(), Some(1));
+}
+
+/// A variant controller gets its own certificate, for its own law: in the summary, on the
+/// page and from `check --certify`; a failing one does not make `--strict` refuse the run,
+/// which is the scenario's own controller's.
+#[test]
+fn a_variant_is_certified_for_its_own_law_and_strict_ignores_it() {
+    let dir = temp_dir("variant");
+    arm(&dir, "rig", 10.0, 0.0, 9.81, TENDONS);
+    // Track's gentle motion (within the tendons' reach: every own condition holds or is n/a).
+    let file = scenario(&dir, "variant", "rig", "initial_guess: Zero", "");
+    let text = std::fs::read_to_string(&file).expect("scenario");
+    std::fs::write(
+        &file,
+        text.replace(
+            "name: \"variant\",",
+            "name: \"variant\", variants: [(name: \"paper\", gain: Paper(zeta: 0.5), kp: 25.0, kv: 1.0, acceleration_weight: 1.0)],",
+        ),
+    )
+    .expect("variant scenario");
+    let out = dir.join("out");
+    let run = softilc(&[
+        "run".as_ref(),
+        file.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--strict".as_ref(),
+        "--no-traces".as_ref(),
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!stderr.contains("--strict"), "refused: {stderr}");
+    let summary: softilc::Summary =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+            .expect("summary.json");
+    let own = summary.certificate.as_ref().expect("the own certificate");
+    assert_eq!(
+        verdict(own, "contraction on the model"),
+        Verdict::NotApplicable
+    );
+    let [variant] = summary.variant_certificates.as_slice() else {
+        panic!(
+            "one variant certificate: {:?}",
+            summary.variant_certificates
+        );
+    };
+    assert_eq!(variant.controller, "paper");
+    assert_eq!(verdict(variant, "contraction on the model"), Verdict::Fails);
+    // The law-free conditions are the same for both.
+    for name in ["stability at rest", "relative degree 2", "feasible input"] {
+        assert_eq!(named(own, name), named(variant, name), "{name}");
+    }
+    let page = std::fs::read_to_string(out.join("index.html")).expect("page");
+    assert!(
+        page.contains("Variant <code>paper</code>: certificate:")
+            && page.contains("contraction on the model FAILS"),
+        "the page's variant line"
+    );
+    let check = softilc(&["check".as_ref(), file.as_os_str(), "--certify".as_ref()]);
+    let text = String::from_utf8_lossy(&check.stdout);
+    assert!(
+        text.contains("variant paper: certificate:")
+            && text.contains("contraction on the model FAILS"),
+        "{text}"
+    );
 }
