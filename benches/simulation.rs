@@ -144,6 +144,20 @@ fn simulation_benches(c: &mut Criterion) {
                 .map(|r| r.q.len())
         })
     });
+    // Poly with its four variants: every controller's certificate from one pass along the
+    // path, against the scenario's own alone.
+    let poly = scenario("sim-poly");
+    let poly_plan = poly.plan(softilc::Target::Twin).expect("plan");
+    group.bench_function("certify/sim-poly", |b| {
+        b.iter(|| {
+            softilc::certify(black_box(&poly), &poly_plan)
+                .conditions
+                .len()
+        })
+    });
+    group.bench_function("certify_all/sim-poly", |b| {
+        b.iter(|| softilc::certify_all(black_box(&poly), &poly_plan).0.len())
+    });
     group.finish();
 }
 

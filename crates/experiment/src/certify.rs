@@ -1,7 +1,7 @@
-//! The pre-flight certificate of a scenario's own controller: the paper's conditions on the
-//! learning model along the reference (eq. 25's inverse solution), each with a verdict. They
-//! are sufficient, not necessary: a failing one warns (or, with `--strict`, refuses the run,
-//! as does one that could not be evaluated).
+//! The pre-flight certificate of a scenario's own controller and of each variant: the paper's
+//! conditions on the learning model along the reference (eq. 25's inverse solution), each with
+//! a verdict. They are sufficient, not necessary: a failing one warns (or, with `--strict`,
+//! refuses the run, as does one that could not be evaluated; the own controller's only).
 
 use crate::plan::{Plan, Scenario};
 use crate::reach::{ReferenceReach, reach_along};
@@ -93,38 +93,40 @@ fn at(time: &[f64], (v, k): (f64, usize)) -> Option<(f64, Option<f64>)> {
 
 /// The certificate of controller 0 (the scenario's own) of `plan`.
 pub fn certify(scenario: &Scenario, plan: &Plan) -> CertificateSummary {
-    certify_with_reach(scenario, plan).0
-}
-
-/// [`certify`], and the out-of-reach analysis it makes on the way (eq. 25 along `q_d`, computed
-/// once for both: a run needs it too).
-pub fn certify_with_reach(
-    scenario: &Scenario,
-    plan: &Plan,
-) -> (CertificateSummary, ReferenceReach) {
-    certify_controller(scenario, plan, 0)
+    certify_controllers(scenario, plan, 0..1).0.remove(0)
 }
 
 /// The certificate of every variant of `plan` (controllers 1…), each for its own law: only
 /// eq. (27) depends on the law, and the scenario's own certificate is [`certify`]'s.
 pub fn certify_variants(scenario: &Scenario, plan: &Plan) -> Vec<CertificateSummary> {
-    (1..plan.controllers.len())
-        .map(|index| certify_controller(scenario, plan, index).0)
-        .collect()
+    certify_controllers(scenario, plan, 1..plan.controllers.len()).0
 }
 
-/// The certificate of controller `index` of `plan` (its law and inertia bound), and the
-/// out-of-reach analysis.
-fn certify_controller(
+/// The certificates of every controller of `plan`, its own first, and the out-of-reach
+/// analysis (eq. 25 along `q_d`: a run needs it too): the model evaluated once along the path
+/// for all of them.
+pub fn certify_all(scenario: &Scenario, plan: &Plan) -> (Vec<CertificateSummary>, ReferenceReach) {
+    certify_controllers(scenario, plan, 0..plan.controllers.len())
+}
+
+/// The certificates of controllers `indices` of `plan` (each its law and inertia bound), and
+/// the out-of-reach analysis. Everything but eq. (27) is the law's own only in name: computed
+/// once and given to each.
+fn certify_controllers(
     scenario: &Scenario,
     plan: &Plan,
-    index: usize,
-) -> (CertificateSummary, ReferenceReach) {
+    indices: std::ops::Range<usize>,
+) -> (Vec<CertificateSummary>, ReferenceReach) {
     let model = &plan.model;
-    let law = &plan.controllers[index].law;
+    let laws: Vec<(&ilc::LearningLaw, f64)> = (indices.clone())
+        .map(|i| (&plan.controllers[i].law, plan.inertia_bounds[i]))
+        .collect();
+    let names: Vec<String> = (indices.clone())
+        .map(|i| plan.controllers[i].name.clone())
+        .collect();
     let k_scale = model.model.stiffness().amax().max(1e-12);
-    let mut conditions = Vec::new();
-    conditions.push(match ilc::rest_stiffness(model) {
+    let mut shared = Vec::new();
+    shared.push(match ilc::rest_stiffness(model) {
         Some((_, lambda)) if lambda > NOT_POSITIVE * k_scale => condition(
             REST,
             Verdict::Holds,
@@ -147,12 +149,12 @@ fn certify_controller(
     // tendons, once.
     let desired = model.desired_configurations_from(&plan.reference, &plan.start);
     let found = desired.and_then(|desired| {
-        // The true plant's ∂h M⁻¹ A P at q_d, where the plant has the model's coordinates.
-        let plant = plant_gains(scenario, plan, law, &desired);
+        // The true plant's ∂h M⁻¹ A P at q_d, where the plant has the model's coordinates
+        // and some law has an eq. (27).
+        let plant = plant_gains(scenario, plan, &laws, &desired);
         let path = ilc::path_conditions(
             model,
-            law,
-            plan.inertia_bounds[index],
+            &laws,
             &plan.reference,
             &desired,
             plant.as_ref().ok().map(Vec::as_slice),
@@ -165,24 +167,26 @@ fn certify_controller(
         Err(e) => {
             let why = format!("the model along the reference could not be evaluated: {e}");
             for named in [ALONG, RANK, FEASIBLE, ON_MODEL, ON_PLANT] {
-                conditions.push(without_value(named, Verdict::Unknown, why.clone()));
+                shared.push(without_value(named, Verdict::Unknown, why.clone()));
             }
             let reach = ReferenceReach {
                 samples: plan.reference.len(),
                 ..ReferenceReach::default()
             };
-            let certificate = CertificateSummary {
-                controller: plan.controllers[index].name.clone(),
-                conditions,
-                tendons: Vec::new(),
-            };
-            return (certificate, reach);
+            let certificates = (names.into_iter())
+                .map(|controller| CertificateSummary {
+                    controller,
+                    conditions: shared.clone(),
+                    tendons: Vec::new(),
+                })
+                .collect();
+            return (certificates, reach);
         }
     };
     let time = &path.time;
 
     let (worst, _) = extreme(&path.stiffness, false);
-    conditions.push(match worst {
+    shared.push(match worst {
         Some(w) if w.0 > NOT_POSITIVE * k_scale => condition(
             ALONG,
             Verdict::Holds,
@@ -202,7 +206,7 @@ fn certify_controller(
         .map(|(&low, &high)| Some(if high > 0.0 { low / high } else { 0.0 }))
         .collect();
     let (worst, _) = extreme(&ratios, false);
-    conditions.push(match worst {
+    shared.push(match worst {
         Some(w) if w.0 > RANK_LOSS => condition(
             RANK,
             Verdict::Holds,
@@ -222,29 +226,49 @@ fn certify_controller(
     });
 
     let (feasible, tendons) = feasibility(plan, &path.inputs, &reach);
-    conditions.push(feasible);
+    shared.push(feasible);
 
-    let w = law.acceleration_weight;
-    conditions.push(contraction(
-        ON_MODEL,
-        extreme(&path.contraction, true),
-        time,
-        w,
-        Ok(()),
-    ));
-    conditions.push(contraction(
-        ON_PLANT,
-        extreme(&path.plant_contraction, true),
-        time,
-        w,
-        plant.as_ref().map(|_| ()).map_err(Clone::clone),
-    ));
-    let certificate = CertificateSummary {
-        controller: plan.controllers[index].name.clone(),
-        conditions,
-        tendons,
-    };
-    (certificate, reach)
+    let certificates = (names.into_iter().enumerate())
+        .map(|(l, controller)| {
+            let law = laws[l].0;
+            let w = law.acceleration_weight;
+            let mut conditions = shared.clone();
+            conditions.push(contraction(
+                ON_MODEL,
+                extreme(&path.contraction[l], true),
+                time,
+                w,
+                Ok(()),
+            ));
+            // This law's own reason first: the plant's gain is not computed for it.
+            let gains = match law_without_contraction(law) {
+                Some(why) => Err((Verdict::NotApplicable, why.to_owned())),
+                None => plant.as_ref().map(|_| ()).map_err(Clone::clone),
+            };
+            conditions.push(contraction(
+                ON_PLANT,
+                extreme(&path.plant_contraction[l], true),
+                time,
+                w,
+                gains,
+            ));
+            CertificateSummary {
+                controller,
+                conditions,
+                tendons: tendons.clone(),
+            }
+        })
+        .collect();
+    (certificates, reach)
+}
+
+/// Why eq. (27) does not apply to `law` whatever the plant, if it does not.
+fn law_without_contraction(law: &ilc::LearningLaw) -> Option<&'static str> {
+    match law.gain {
+        ilc::LearningGain::TrialDomain(_) => Some(TRIAL_DOMAIN),
+        _ if law.acceleration_weight == 0.0 => Some(NO_ACCELERATION_TERM),
+        _ => None,
+    }
 }
 
 /// Why eq. (27) does not apply to a trial-domain law.
@@ -294,22 +318,22 @@ fn contraction(
     }
 }
 
-/// The true plant's `∂h M⁻¹ A P` at each `q_d`, or why there is none: not applicable (`law`
-/// has no eq. (27), or the plant is the model or has its own coordinates) or not computed
-/// (its mass matrix).
+/// The true plant's `∂h M⁻¹ A P` at each `q_d`, or why there is none: not applicable (none of
+/// `laws` has an eq. (27), or the plant is the model or has its own coordinates) or not
+/// computed (its mass matrix).
 fn plant_gains(
     scenario: &Scenario,
     plan: &Plan,
-    law: &ilc::LearningLaw,
+    laws: &[(&ilc::LearningLaw, f64)],
     [qd, qdot_d, _]: &[Vec<DVector<f64>>; 3],
 ) -> Result<Vec<DMatrix<f64>>, (Verdict, String)> {
     let not_applicable = |why: &str| Err((Verdict::NotApplicable, why.to_owned()));
     // Whatever the plant, eq. (27) does not apply to these laws: its gain is not needed.
-    if matches!(law.gain, ilc::LearningGain::TrialDomain(_)) {
-        return not_applicable(TRIAL_DOMAIN);
-    }
-    if law.acceleration_weight == 0.0 {
-        return not_applicable(NO_ACCELERATION_TERM);
+    if let Some(why) = (laws.iter().map(|(law, _)| law_without_contraction(law)))
+        .reduce(|a, b| a.and(b))
+        .flatten()
+    {
+        return not_applicable(why);
     }
     if scenario.plant_is_model() {
         return not_applicable("the true plant is the model (no plant.scale, robot or payload)");

@@ -48,7 +48,7 @@ mod sweep_slurm;
 mod trace;
 mod twin_plant;
 
-pub use certify::{certify, certify_variants};
+pub use certify::{certify, certify_all, certify_variants};
 pub use hardware::{
     HardwareTarget, MotorBus, calibrate, emulated_arm, rig_setup, tendon_drive, write_calibration,
 };

@@ -1,7 +1,7 @@
 //! Running a scenario: the PD baseline and every controller, on the twin or on the rig, with
 //! `summary.json` and a trace written as each trial ends.
 
-use crate::certify::{certify_variants, certify_with_reach};
+use crate::certify::certify_all;
 use crate::hardware::{HardwareTarget, Session, open_session, snapshot_of};
 use crate::plan::{ControllerSetup, InitialInput, Plan, Scenario, Target};
 use crate::reach::{ComponentErrors, ReferenceReach, out_of_reach};
@@ -117,12 +117,13 @@ struct RunSetup<'a> {
 impl<'a> RunSetup<'a> {
     fn new(scenario: &'a Scenario, on_hardware: bool) -> Result<Self> {
         let plan = scenario.plan(Target::on_hardware(on_hardware))?;
-        let (certificate, reach) = certify_with_reach(scenario, &plan);
-        let variant_certificates = certify_variants(scenario, &plan);
+        // Every controller's at once: the model along the path is evaluated once for all.
+        let (mut certificates, reach) = certify_all(scenario, &plan);
+        let certificate = certificates.remove(0);
         Ok(Self {
             reach,
             certificate,
-            variant_certificates,
+            variant_certificates: certificates,
             on_hardware,
             scenario,
             plan,

@@ -65,7 +65,7 @@ pub struct TendonMargin {
     pub tension: f64,
 }
 
-/// The certificate of a scenario's own controller.
+/// The certificate of one of a scenario's controllers (its own, or a variant).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CertificateSummary {
     /// The controller it was evaluated for (`ilc`: the scenario's own).

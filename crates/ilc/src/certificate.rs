@@ -99,26 +99,25 @@ pub struct PathConditions {
     pub input_gain: Vec<f64>,
     /// `σ_max(∂h M⁻¹ A P)` there: what `input_gain` is small against.
     pub input_gain_largest: Vec<f64>,
-    /// Eq. (27)'s `σ̄_k = ‖I − w Υ ∂h M⁻¹ A P‖₂` of a pointwise law at `q_d` (`w` its
-    /// acceleration weight, 1 in the paper; a run evaluates the same at each trial's measured
-    /// `q`); NaN where `Υ` is undefined; exactly 1 for `w = 0` (`Υ` not formed); `None` for a
-    /// trial-domain law, which has no pointwise `Υ`.
-    pub contraction: Vec<Option<f64>>,
+    /// For each law, in the caller's order: eq. (27)'s `σ̄_k = ‖I − w Υ ∂h M⁻¹ A P‖₂` of a
+    /// pointwise law at `q_d` (`w` its acceleration weight, 1 in the paper; a run evaluates
+    /// the same at each trial's measured `q`); NaN where `Υ` is undefined; exactly 1 for
+    /// `w = 0` (`Υ` not formed); `None` for a trial-domain law, which has no pointwise `Υ`.
+    pub contraction: Vec<Vec<Option<f64>>>,
     /// The same with each `plant_gains[k]` in place of the model's `∂h M⁻¹ A P`.
-    pub plant_contraction: Vec<Option<f64>>,
+    pub plant_contraction: Vec<Vec<Option<f64>>>,
     /// Eq. (25) at each sample ([`crate::model_based_inputs_along`], from the same model
     /// evaluation): Assumption 2's input.
     pub inputs: Vec<ModelBasedSample>,
 }
 
-/// [`PathConditions`] of `law` (with its `inertia_bound`, eq. 34's `b_M`) on `model` along
-/// `reference` at `desired`, the `[q_d, q̇_d, q̈_d]` of
-/// [`LearningModel::desired_configurations_from`]; `plant_gains`, if given, is the true
-/// plant's `∂h M⁻¹ A P` at each sample.
+/// [`PathConditions`] of each of `laws` (with its `inertia_bound`, eq. 34's `b_M`) on `model`
+/// along `reference` at `desired`, the `[q_d, q̇_d, q̈_d]` of
+/// [`LearningModel::desired_configurations_from`]: the model evaluated once per sample for all
+/// of them; `plant_gains`, if given, is the true plant's `∂h M⁻¹ A P` at each sample.
 pub fn path_conditions(
     model: &LearningModel,
-    law: &LearningLaw,
-    inertia_bound: f64,
+    laws: &[(&LearningLaw, f64)],
     reference: &Reference,
     desired: &[Vec<DVector<f64>>; 3],
     plant_gains: Option<&[DMatrix<f64>]>,
@@ -134,8 +133,8 @@ pub fn path_conditions(
         stiffness: Vec::with_capacity(qd.len()),
         input_gain: Vec::with_capacity(qd.len()),
         input_gain_largest: Vec::with_capacity(qd.len()),
-        contraction: Vec::with_capacity(qd.len()),
-        plant_contraction: Vec::with_capacity(qd.len()),
+        contraction: vec![Vec::with_capacity(qd.len()); laws.len()],
+        plant_contraction: vec![Vec::with_capacity(qd.len()); laws.len()],
         inputs: Vec::with_capacity(qd.len()),
     };
     for k in 0..reference.len() {
@@ -146,31 +145,33 @@ pub fn path_conditions(
         let singular = gain.singular_values();
         out.input_gain.push(singular.min());
         out.input_gain_largest.push(singular.max());
-        let (model_sigma, plant_sigma) = match &law.gain {
-            // ‖I − 0 · Υ G‖ = 1 whatever Υ: not formed.
-            LearningGain::Pointwise(_) if law.acceleration_weight == 0.0 => {
-                (Some(1.0), plant_gains.map(|_| 1.0))
-            }
-            LearningGain::Pointwise(pointwise) => {
-                let plant = plant_gains.and_then(|g| g.get(k));
-                // Where Υ is undefined σ̄ is NaN (the caller says so), and the other
-                // conditions stand.
-                match pointwise.upsilon(&local, gain, inertia_bound, law.inverse_damping, k) {
-                    Ok(upsilon) => {
-                        let sigma = |g: &DMatrix<f64>| {
-                            (&identity - &upsilon * g * law.acceleration_weight)
-                                .singular_values()
-                                .max()
-                        };
-                        (Some(sigma(gain)), plant.map(sigma))
-                    }
-                    Err(_) => (Some(f64::NAN), plant.map(|_| f64::NAN)),
+        let plant = plant_gains.and_then(|g| g.get(k));
+        for (l, &(law, inertia_bound)) in laws.iter().enumerate() {
+            let (model_sigma, plant_sigma) = match &law.gain {
+                // ‖I − 0 · Υ G‖ = 1 whatever Υ: not formed.
+                LearningGain::Pointwise(_) if law.acceleration_weight == 0.0 => {
+                    (Some(1.0), plant.map(|_| 1.0))
                 }
-            }
-            LearningGain::TrialDomain(_) => (None, None),
-        };
-        out.contraction.push(model_sigma);
-        out.plant_contraction.push(plant_sigma);
+                LearningGain::Pointwise(pointwise) => {
+                    // Where Υ is undefined σ̄ is NaN (the caller says so), and the other
+                    // conditions stand.
+                    match pointwise.upsilon(&local, gain, inertia_bound, law.inverse_damping, k) {
+                        Ok(upsilon) => {
+                            let sigma = |g: &DMatrix<f64>| {
+                                (&identity - &upsilon * g * law.acceleration_weight)
+                                    .singular_values()
+                                    .max()
+                            };
+                            (Some(sigma(gain)), plant.map(sigma))
+                        }
+                        Err(_) => (Some(f64::NAN), plant.map(|_| f64::NAN)),
+                    }
+                }
+                LearningGain::TrialDomain(_) => (None, None),
+            };
+            out.contraction[l].push(model_sigma);
+            out.plant_contraction[l].push(plant_sigma);
+        }
         out.inputs.push(sample);
     }
     let mut stiffness_at = |k: usize| {

@@ -346,7 +346,7 @@ fn unknown_stopped_few_beyond_and_direct_actuation_read_as_such() -> Result<()> 
     for row in [
         "| track | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (10.0, 2.25 s) | **unknown** | n/a [1] | n/a [2] | not evaluated |",
         "| disturbance | ilc | stopped (error) | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (< 1 % beyond, 6.50 s) |",
-        "Of 1 runs, 0 fail at least one condition and 0 of those converged anyway; 0 have every condition holding or not applicable and 0 of those did not converge. 1 could not evaluate a condition and fail none. 1 stopped with an error (not counted).",
+        "Of 1 runs, 0 fail at least one condition and 0 of those converged anyway; 0 have every condition holding or not applicable and 0 of those did not converge. 1 could not evaluate a condition and fail none. 1 stopped with an error or did not run (not counted).",
     ] {
         assert!(text.contains(row), "missing {row:?} in:\n{text}");
     }
@@ -412,6 +412,28 @@ fn a_variant_gets_its_own_row_and_a_missing_one_is_an_error() -> Result<()> {
         "Of 3 runs, 3 fail at least one condition and 2 of those converged anyway;",
     ] {
         assert!(text.contains(row), "missing {row:?} in:\n{text}");
+    }
+    std::fs::remove_dir_all(&root)?;
+    Ok(())
+}
+
+/// A share that a whole percent would round to none or to all is shown as `< 1 %` or `> 99 %`
+/// (one sample in 200 included, which rounds half to even to 0).
+#[test]
+fn a_share_near_none_or_all_is_not_rounded_to_it() -> Result<()> {
+    let root = fake_tree("shares")?;
+    for (name, share) in [("track", 0.997), ("disturbance", 0.005)] {
+        let path = root.join("out").join(name).join("summary.json");
+        let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+        value["certificate"]["conditions"][3]["value"] = share.into();
+        std::fs::write(&path, serde_json::to_string(&value)?)?;
+    }
+    let text = results_markdown(&root.join("out"), &root.join("scenarios"))?;
+    for cell in [
+        "| track | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (> 99 % beyond, 6.50 s) |",
+        "| disturbance | ilc | yes | holds (10.1) | holds (10.1, 5.00 s) | holds (0.00157, 2.25 s) | **fails** (< 1 % beyond, 6.50 s) |",
+    ] {
+        assert!(text.contains(cell), "missing {cell:?} in:\n{text}");
     }
     std::fs::remove_dir_all(&root)?;
     Ok(())

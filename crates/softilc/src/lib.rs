@@ -30,9 +30,9 @@ pub use softilc_experiment::{
     HardwareTarget, Identified, IdentifyRequest, InitialInput, MAX_ARRAY_TASKS, ModelReport,
     OUT_OF_REACH_FRACTION, OUTPUT_ERROR_ITERATIONS, Plan, ReportError, RigSetup, RunObserver,
     SLURM_SCRIPT, Scenario, Sensing, Silent, SlurmOptions, Sweep, SweepCell, SweepError,
-    SweepObserver, Target, TwinPlant, Validation, certify, certify_variants, draw_samples,
-    emit_slurm, emulated_arm, evaluate, excite_on_hardware, load_scenario, load_sweep,
-    out_of_reach, reference_reach, rig_setup, tendon_drive,
+    SweepObserver, Target, TwinPlant, Validation, certify, certify_all, certify_variants,
+    draw_samples, emit_slurm, emulated_arm, evaluate, excite_on_hardware, load_scenario,
+    load_sweep, out_of_reach, reference_reach, rig_setup, tendon_drive,
 };
 pub use softilc_files::{
     AxisSpec, AxisSummary, BaselineSummary, CaseSpec, CellSummary, CertificateSummary,

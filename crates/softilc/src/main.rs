@@ -555,6 +555,11 @@ fn check(path: &std::path::Path, certify: bool) -> Result<ScenarioCheck> {
             refused.extend((c.refused().iter()).map(|r| format!("t_f = {duration} s: {}", r.name)));
         }
     }
+    // Every controller's at once (the model along the path evaluated once for all).
+    let certificates = match certify {
+        true => softilc::certify_all(&s, &plan).0,
+        false => Vec::new(),
+    };
     // As many as a trial has (both ends of the reference included).
     let samples = plan.reference.len();
     let controllers = s.controllers().len();
@@ -574,11 +579,8 @@ fn check(path: &std::path::Path, certify: bool) -> Result<ScenarioCheck> {
         max_iterations: s.spec.stop.max_iterations,
         speed_series: s.spec.speed_series.len(),
         cost: samples * trials * series * dof * dof,
-        certificate: certify.then(|| softilc::certify(&s, &plan)),
-        variant_certificates: match certify {
-            true => softilc::certify_variants(&s, &plan),
-            false => Vec::new(),
-        },
+        certificate: certificates.first().cloned(),
+        variant_certificates: certificates.into_iter().skip(1).collect(),
         refused_in_series: refused,
     })
 }

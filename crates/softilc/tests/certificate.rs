@@ -86,6 +86,17 @@ fn results_md_row(results: &str, label: &str, controller: &str) -> BTreeMap<Stri
     header.into_iter().zip(row_cells).collect()
 }
 
+/// The number of rows of docs/results.md's certificate table.
+fn results_md_table_rows(results: &str) -> usize {
+    (results.split("## The pre-flight certificate").nth(1))
+        .and_then(|rest| rest.split("\n## ").next())
+        .map_or(0, |section| {
+            (section.lines())
+                .filter(|l| l.starts_with("| ") && !l.starts_with("| scenario |"))
+                .count()
+        })
+}
+
 /// docs/results.md's row `label` of `c`'s controller shows certificate `c`: each condition's
 /// verdict, and its worst value and time to the table's digits.
 fn assert_results_md_shows(results: &str, label: &str, c: &CertificateSummary) {
@@ -103,16 +114,20 @@ fn assert_results_md_shows(results: &str, label: &str, c: &CertificateSummary) {
             "{label}, {}: {cell}; {stale}",
             k.name
         );
-        let (Some(value), Some(inside)) = (k.value, cell.split_once(" (")) else {
+        let Some(value) = k.value.filter(|_| k.verdict != Verdict::NotApplicable) else {
             continue;
         };
-        if k.verdict == Verdict::NotApplicable {
-            continue;
-        }
-        let mut parts = inside.1.trim_end_matches(')').split(", ");
+        let Some((_, inside)) = cell.split_once(" (") else {
+            panic!(
+                "{label}, {}: {cell} shows no value, the certificate has {value}; {stale}",
+                k.name
+            );
+        };
+        let mut parts = inside.trim_end_matches(')').split(", ");
         let shown = parts.next().unwrap_or_default();
         let close = match shown.strip_suffix(" % beyond") {
             Some("< 1") => value > 0.0 && value < 0.005,
+            Some("> 99") => (0.995..1.0).contains(&value),
             Some(percent) => percent
                 .parse::<f64>()
                 .is_ok_and(|p| (p - 100.0 * value).abs() <= 0.5),
@@ -126,7 +141,9 @@ fn assert_results_md_shows(results: &str, label: &str, c: &CertificateSummary) {
             "{label}, {}: {cell} against {value}; {stale}",
             k.name
         );
-        if let (Some(time), Some(at)) = (k.time, parts.next()) {
+        // When, only where it fails: a minimum on a plateau (the arm at rest at both ends)
+        // may sit at either end by a last bit.
+        if let (Verdict::Fails, Some(time), Some(at)) = (k.verdict, k.time, parts.next()) {
             let at: f64 = at.trim_end_matches(" s").parse().expect("a time");
             assert!(
                 (at - time).abs() <= 0.006,
@@ -145,6 +162,7 @@ fn every_shipped_scenario_certifies_as_docs_results_md_tables_it() {
     let results = std::fs::read_to_string(repo().join("docs/results.md")).expect("results.md");
     let mut files = softilc::ron_files(&repo().join("scenarios")).expect("scenarios");
     files.sort();
+    let mut rows = 0;
     for file in files {
         let c = certificate_of(&file);
         assert_eq!(c.conditions.len(), 6, "{}", file.display());
@@ -153,9 +171,11 @@ fn every_shipped_scenario_certifies_as_docs_results_md_tables_it() {
         let scenario = load_scenario(&file).unwrap_or_else(|e| panic!("{e}"));
         if scenario.spec.speed_series.is_empty() {
             assert_results_md_shows(&results, &name, &c);
+            rows += 1;
             let plan = scenario.plan(softilc::Target::Twin).expect("plan");
             for variant in softilc::certify_variants(&scenario, &plan) {
                 assert_results_md_shows(&results, &name, &variant);
+                rows += 1;
                 // Eq. (34) over-reaches on every shipped arm (and its runs do not converge).
                 if variant.controller.starts_with("paper") {
                     assert_eq!(
@@ -173,6 +193,11 @@ fn every_shipped_scenario_certifies_as_docs_results_md_tables_it() {
             let plan = retimed.plan(softilc::Target::Twin).expect("plan");
             let label = format!("{name}, t_f = {duration} s");
             assert_results_md_shows(&results, &label, &certify(&retimed, &plan));
+            rows += 1;
+            for variant in softilc::certify_variants(&retimed, &plan) {
+                assert_results_md_shows(&results, &label, &variant);
+                rows += 1;
+            }
         }
         // Prop. 1 holds on every shipped arm: they hang, or are stiff enough upright.
         for name in [
@@ -200,6 +225,12 @@ fn every_shipped_scenario_certifies_as_docs_results_md_tables_it() {
             Verdict::NotApplicable
         );
     }
+    // No row beyond those: a removed scenario or controller leaves none behind.
+    assert_eq!(
+        results_md_table_rows(&results),
+        rows,
+        "docs/results.md's certificate table has rows no shipped controller makes; regenerate it"
+    );
 }
 
 /// A one-segment ΔPCC arm, tendon-driven, `gravity_z` along its base z (−9.81: upright).

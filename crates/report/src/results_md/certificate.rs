@@ -85,7 +85,9 @@ fn comparison(rows: &[Row]) -> String {
     }
     let stopped = rows.len() - ran.len();
     if stopped > 0 {
-        text.push_str(&format!(" {stopped} stopped with an error (not counted)."));
+        text.push_str(&format!(
+            " {stopped} stopped with an error or did not run (not counted)."
+        ));
     }
     text
 }
@@ -222,14 +224,17 @@ fn entry(condition: &ConditionSummary, reasons: &mut Vec<String>) -> String {
     }
 }
 
-/// A share of samples beyond the tendons: `70 % beyond`; `< 1 % beyond` for a few samples,
-/// which a whole percent would show as none.
+/// A share of samples beyond the tendons: `70 % beyond`; `< 1 % beyond` for a few samples
+/// and `> 99 % beyond` for all but a few, which a whole percent would show as none or all.
 fn share_text(share: f64) -> String {
     let percent = 100.0 * share;
-    if percent > 0.0 && percent < 0.5 {
+    let whole = format!("{percent:.0}");
+    if percent > 0.0 && whole == "0" {
         "< 1 % beyond".into()
+    } else if percent < 100.0 && whole == "100" {
+        "> 99 % beyond".into()
     } else {
-        format!("{percent:.0} % beyond")
+        format!("{whole} % beyond")
     }
 }
 
