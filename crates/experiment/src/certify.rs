@@ -232,25 +232,28 @@ fn certify_controllers(
         .map(|(l, controller)| {
             let law = laws[l].0;
             let w = law.acceleration_weight;
+            // The law's own reason first, on the model and the plant alike.
+            let (on_model, on_plant) = match law_without_contraction(law) {
+                Some(why) => {
+                    let not_applicable = Err((Verdict::NotApplicable, why.to_owned()));
+                    (not_applicable.clone(), not_applicable)
+                }
+                None => (Ok(()), plant.as_ref().map(|_| ()).map_err(Clone::clone)),
+            };
             let mut conditions = shared.clone();
             conditions.push(contraction(
                 ON_MODEL,
                 extreme(&path.contraction[l], true),
                 time,
                 w,
-                Ok(()),
+                on_model,
             ));
-            // This law's own reason first: the plant's gain is not computed for it.
-            let gains = match law_without_contraction(law) {
-                Some(why) => Err((Verdict::NotApplicable, why.to_owned())),
-                None => plant.as_ref().map(|_| ()).map_err(Clone::clone),
-            };
             conditions.push(contraction(
                 ON_PLANT,
                 extreme(&path.plant_contraction[l], true),
                 time,
                 w,
-                gains,
+                on_plant,
             ));
             CertificateSummary {
                 controller,
@@ -276,8 +279,9 @@ const TRIAL_DOMAIN: &str = "a trial-domain law: its step minimises the trial's l
 /// Why eq. (27) does not apply to a law with `w = 0`.
 const NO_ACCELERATION_TERM: &str = "the law has no acceleration term (w = 0): σ̄ = ‖I − 0‖ = 1 whatever Υ, so eq. (27) cannot hold; this law converges through its feedback terms, not eq. (27)";
 
-/// Eq. (27) from its largest σ̄ (and the samples where it was not finite); `gains` says why
-/// there is no gain to evaluate it on (the plant's: not applicable, or not computed).
+/// Eq. (27) of a law it applies to (`w ≠ 0`, pointwise) from its largest σ̄ (and the samples
+/// where it was not finite); `gains` says why there is nothing to evaluate it on (the law has
+/// no eq. (27), the plant's gain does not apply or was not computed).
 fn contraction(
     named: Named,
     (sigma, not_finite): (Option<(f64, usize)>, usize),
@@ -287,10 +291,6 @@ fn contraction(
 ) -> ConditionSummary {
     if let Err((verdict, why)) = gains {
         return without_value(named, verdict, why);
-    }
-    // A pointwise law (σ̄ evaluated) with no acceleration term: σ̄ = 1 by construction.
-    if w == 0.0 && (sigma.is_some() || not_finite > 0) {
-        return without_value(named, Verdict::NotApplicable, NO_ACCELERATION_TERM.into());
     }
     if not_finite > 0 {
         return without_value(
@@ -302,7 +302,7 @@ fn contraction(
         );
     }
     match sigma {
-        None => without_value(named, Verdict::NotApplicable, TRIAL_DOMAIN.into()),
+        None => without_value(named, Verdict::Unknown, "no sample evaluated".into()),
         Some(s) if s.0 < 1.0 => condition(
             named,
             Verdict::Holds,
@@ -328,12 +328,9 @@ fn plant_gains(
     [qd, qdot_d, _]: &[Vec<DVector<f64>>; 3],
 ) -> Result<Vec<DMatrix<f64>>, (Verdict, String)> {
     let not_applicable = |why: &str| Err((Verdict::NotApplicable, why.to_owned()));
-    // Whatever the plant, eq. (27) does not apply to these laws: its gain is not needed.
-    if let Some(why) = (laws.iter().map(|(law, _)| law_without_contraction(law)))
-        .reduce(|a, b| a.and(b))
-        .flatten()
-    {
-        return not_applicable(why);
+    // Each law without an eq. (27) says so itself; the gain is needed if any has one.
+    if (laws.iter()).all(|(law, _)| law_without_contraction(law).is_some()) {
+        return not_applicable("no controller here has an eq. (27)");
     }
     if scenario.plant_is_model() {
         return not_applicable("the true plant is the model (no plant.scale, robot or payload)");

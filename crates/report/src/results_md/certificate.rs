@@ -177,11 +177,10 @@ fn row(
         text.push_str(&format!(" {} |", entry(condition, reasons)));
     }
     text.push_str(&format!(" {} |\n", tightest_tendon(certificate, feasible)));
-    let verdicts = || certificate.conditions.iter().map(|c| c.verdict);
     Ok(Row {
         text,
-        fails: verdicts().any(|v| v == Verdict::Fails),
-        unknown: verdicts().any(|v| v == Verdict::Unknown),
+        fails: !certificate.failing().is_empty(),
+        unknown: (certificate.conditions.iter()).any(|c| c.verdict == Verdict::Unknown),
         run: outcome,
     })
 }
